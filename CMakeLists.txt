@@ -1,0 +1,98 @@
+cmake_minimum_required(VERSION 3.18)
+# The one place the version is written: pyproject.toml reads it from here (regex provider),
+# gbec/version.hpp and gbec.__version__ are generated from it.
+project(gbec VERSION 0.1.0 LANGUAGES CXX)
+
+## Options ##
+option(GBEC_BUILD_TESTS "Build the GoogleTest suite and the consumer-example test" ON)
+option(GBEC_BUILD_PYTHON "Build the pybind11 extension gbec._core" OFF)
+if(SKBUILD)
+  # Under scikit-build-core (pip install .) only the extension is wanted.
+  set(GBEC_BUILD_PYTHON ON)
+  set(GBEC_BUILD_TESTS OFF)
+endif()
+
+if(NOT CMAKE_BUILD_TYPE AND NOT CMAKE_CONFIGURATION_TYPES)
+  set(CMAKE_BUILD_TYPE Release CACHE STRING "Build type" FORCE)
+endif()
+set(CMAKE_CXX_STANDARD 17)
+set(CMAKE_CXX_STANDARD_REQUIRED ON)
+set(CMAKE_CXX_EXTENSIONS OFF)
+list(APPEND CMAKE_MODULE_PATH ${CMAKE_CURRENT_SOURCE_DIR}/cmake)
+include(CompilerOptions)
+
+## Dependencies ##
+find_package(Eigen3 3.3 REQUIRED NO_MODULE)
+find_package(Ceres 2.0 REQUIRED)
+
+## Build ##
+configure_file(cmake/version.hpp.in ${CMAKE_CURRENT_BINARY_DIR}/include/gbec/version.hpp @ONLY)
+
+# One source file per paper concept; new concepts are picked up without editing this file.
+file(GLOB GBEC_SOURCES CONFIGURE_DEPENDS ${CMAKE_CURRENT_SOURCE_DIR}/cpp/src/*.cpp)
+add_library(gbec STATIC ${GBEC_SOURCES})
+add_library(gbec::gbec ALIAS gbec)
+set_target_properties(gbec PROPERTIES POSITION_INDEPENDENT_CODE ON)
+target_include_directories(gbec PUBLIC
+  $<BUILD_INTERFACE:${CMAKE_CURRENT_SOURCE_DIR}/cpp/include>
+  $<BUILD_INTERFACE:${CMAKE_CURRENT_BINARY_DIR}/include>
+  $<INSTALL_INTERFACE:${CMAKE_INSTALL_INCLUDEDIR}>)
+target_link_libraries(gbec PUBLIC Eigen3::Eigen PRIVATE Ceres::ceres)
+gbec_set_warnings(gbec)
+
+## Python ##
+if(GBEC_BUILD_PYTHON)
+  find_package(Python 3.9 REQUIRED COMPONENTS Interpreter Development.Module)
+  find_package(pybind11 CONFIG REQUIRED)
+  file(GLOB GBEC_BINDINGS CONFIGURE_DEPENDS ${CMAKE_CURRENT_SOURCE_DIR}/python/bindings/*.cpp)
+  pybind11_add_module(_core MODULE ${GBEC_BINDINGS})
+  target_link_libraries(_core PRIVATE gbec)
+  gbec_set_warnings(_core)
+  install(TARGETS _core LIBRARY DESTINATION gbec COMPONENT python)
+endif()
+
+## Test ##
+if(GBEC_BUILD_TESTS)
+  enable_testing()
+  find_package(GTest REQUIRED)
+  include(GoogleTest)
+  file(GLOB GBEC_TEST_SOURCES CONFIGURE_DEPENDS ${CMAKE_CURRENT_SOURCE_DIR}/tests/cpp/test_*.cpp)
+  foreach(test_source ${GBEC_TEST_SOURCES})
+    get_filename_component(test_name ${test_source} NAME_WE)
+    add_executable(${test_name} ${test_source})
+    target_include_directories(${test_name} PRIVATE ${CMAKE_CURRENT_SOURCE_DIR}/tests/cpp)
+    target_link_libraries(${test_name} PRIVATE gbec GTest::gtest_main)
+    gbec_set_warnings(${test_name})
+    gtest_discover_tests(${test_name} DISCOVERY_TIMEOUT 60)
+  endforeach()
+
+  # Install into a temporary prefix, then configure, build and run examples/cpp_consumer
+  # against it with find_package(gbec CONFIG): proves the exported package works.
+  add_test(NAME cpp_consumer_example
+    COMMAND ${CMAKE_COMMAND}
+      -DGBEC_BINARY_DIR=${CMAKE_BINARY_DIR}
+      -DGBEC_SOURCE_DIR=${CMAKE_CURRENT_SOURCE_DIR}
+      -DGBEC_GENERATOR=${CMAKE_GENERATOR}
+      -P ${CMAKE_CURRENT_SOURCE_DIR}/cmake/TestConsumer.cmake)
+  set_tests_properties(cpp_consumer_example PROPERTIES TIMEOUT 600)
+endif()
+
+## Install ##
+include(GNUInstallDirs)
+include(CMakePackageConfigHelpers)
+install(TARGETS gbec EXPORT gbec-targets
+  ARCHIVE DESTINATION ${CMAKE_INSTALL_LIBDIR} COMPONENT devel
+  INCLUDES DESTINATION ${CMAKE_INSTALL_INCLUDEDIR})
+install(DIRECTORY cpp/include/gbec DESTINATION ${CMAKE_INSTALL_INCLUDEDIR} COMPONENT devel)
+install(FILES ${CMAKE_CURRENT_BINARY_DIR}/include/gbec/version.hpp
+  DESTINATION ${CMAKE_INSTALL_INCLUDEDIR}/gbec COMPONENT devel)
+install(EXPORT gbec-targets NAMESPACE gbec:: FILE gbec-targets.cmake
+  DESTINATION ${CMAKE_INSTALL_LIBDIR}/cmake/gbec COMPONENT devel)
+configure_package_config_file(cmake/gbec-config.cmake.in
+  ${CMAKE_CURRENT_BINARY_DIR}/gbec-config.cmake
+  INSTALL_DESTINATION ${CMAKE_INSTALL_LIBDIR}/cmake/gbec)
+write_basic_package_version_file(${CMAKE_CURRENT_BINARY_DIR}/gbec-config-version.cmake
+  VERSION ${PROJECT_VERSION} COMPATIBILITY SameMinorVersion)
+install(FILES ${CMAKE_CURRENT_BINARY_DIR}/gbec-config.cmake
+  ${CMAKE_CURRENT_BINARY_DIR}/gbec-config-version.cmake
+  DESTINATION ${CMAKE_INSTALL_LIBDIR}/cmake/gbec COMPONENT devel)

@@ -1,0 +1,44 @@
+# gbec: `make demo` runs the main job on the bundled example, `make test` runs every test.
+# Both set up what is missing first (Debian packages, the .venv virtual environment).
+VENV  ?= .venv
+BUILD ?= build
+JOBS  ?= 2
+PY    := $(VENV)/bin/python
+export PATH := $(abspath $(VENV))/bin:$(PATH)
+
+.PHONY: all setup build build-cpp install demo test test-cpp test-python bench clean
+
+all: build
+
+setup: $(VENV)/.setup-stamp
+$(VENV)/.setup-stamp: scripts/setup.sh requirements-dev.txt
+	scripts/setup.sh $(VENV)
+	touch $@
+
+build-cpp: setup
+	cmake -S . -B $(BUILD)/cpp -G Ninja -DCMAKE_BUILD_TYPE=Release
+	cmake --build $(BUILD)/cpp -j$(JOBS)
+
+# The Python package, built by scikit-build-core into the virtual environment.
+install: setup
+	CMAKE_BUILD_PARALLEL_LEVEL=$(JOBS) $(PY) -m pip install --quiet --no-build-isolation --no-deps \
+	  -Cbuild-dir=$(BUILD)/py .
+
+build: build-cpp install
+
+demo: install
+	$(VENV)/bin/gbec demo
+
+test-cpp: build-cpp
+	ctest --test-dir $(BUILD)/cpp --output-on-failure -j$(JOBS)
+
+test-python: install
+	$(PY) -m pytest -q tests/python
+
+test: test-cpp test-python
+
+bench: build
+	$(PY) bench/bench_core.py
+
+clean:
+	rm -rf $(BUILD)

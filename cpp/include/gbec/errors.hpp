@@ -1,0 +1,25 @@
+#pragma once
+/// @file errors.hpp
+/// gbec's error types. Bad arguments (wrong sizes, non-finite values, unknown names) throw
+/// std::invalid_argument; geometry that cannot determine the answer throws a GbecError subclass.
+/// Python receives them as ValueError and gbec.GbecError / gbec.DegenerateGeometryError.
+
+#include <stdexcept>
+#include <string>
+
+namespace gbec {
+
+/// Base class of gbec's own errors (everything that is not a plain bad argument).
+class GbecError : public std::runtime_error {
+ public:
+  using std::runtime_error::runtime_error;
+};
+
+/// The input is well formed but its geometry does not determine the result: coincident or
+/// collinear points, parallel grooves, too little rotation. The message says what to add.
+class DegenerateGeometryError : public GbecError {
+ public:
+  using GbecError::GbecError;
+};
+
+}  // namespace gbec

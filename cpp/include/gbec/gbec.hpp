@@ -1,0 +1,9 @@
+#pragma once
+/// @file gbec.hpp
+/// Convenience header: the whole public C++ API of gbec.
+#include <gbec/calibration.hpp>
+#include <gbec/errors.hpp>
+#include <gbec/line_fit.hpp>
+#include <gbec/registration.hpp>
+#include <gbec/tool_model.hpp>
+#include <gbec/version.hpp>

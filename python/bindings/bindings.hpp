@@ -1,0 +1,37 @@
+#pragma once
+// Shared pieces of the gbec._core extension: numpy <-> Eigen conversions with messages that
+// name the argument and its expected shape, and the per-area binding functions.
+
+#include <pybind11/eigen.h>
+#include <pybind11/numpy.h>
+#include <pybind11/pybind11.h>
+#include <pybind11/stl.h>
+
+#include <Eigen/Core>
+#include <Eigen/Geometry>
+#include <string>
+
+namespace gbec::python {
+
+namespace py = pybind11;
+
+/// (N, 3) array-like → 3×N matrix. Raises ValueError naming `what` on a wrong shape.
+Eigen::Matrix3Xd points_from_array(const py::handle& obj, const std::string& what);
+/// (3,) array-like → vector.
+Eigen::Vector3d point_from_array(const py::handle& obj, const std::string& what);
+/// (N,) array-like → vector (empty for None).
+Eigen::VectorXd vector_from_array(const py::handle& obj, const std::string& what);
+/// (4, 4) array-like → rigid transform; ValueError unless the bottom row is [0 0 0 1] and the
+/// rotation block is orthonormal with det +1 within `tolerance`.
+Eigen::Isometry3d isometry_from_array(const py::handle& obj, const std::string& what, double tolerance = 1e-6);
+/// 3×N → (N, 3) float64 array.
+py::array_t<double> points_to_array(const Eigen::Matrix3Xd& points);
+/// → (4, 4) float64 array.
+py::array_t<double> isometry_to_array(const Eigen::Isometry3d& T);
+
+// One function per area; each lives in its own bind_*.cpp and is called from module.cpp.
+void bind_core(py::module_& m);     // registration, line fit, tool model, calibration
+void bind_handeye(py::module_& m);  // AX=XB / AX=ZB baselines
+void bind_pivot(py::module_& m);    // probe pivot calibration
+
+}  // namespace gbec::python

@@ -1,0 +1,99 @@
+#include <cmath>
+#include <sstream>
+
+#include "bindings.hpp"
+
+namespace gbec::python {
+
+namespace {
+std::string shape_of(const py::array& a) {
+  std::ostringstream os;
+  os << "(";
+  for (py::ssize_t i = 0; i < a.ndim(); ++i) os << (i ? ", " : "") << a.shape(i);
+  os << (a.ndim() == 1 ? ",)" : ")");
+  return os.str();
+}
+
+py::array_t<double, py::array::c_style | py::array::forcecast> checked(const py::handle& obj,
+                                                                        const std::string& what) {
+  auto a = py::array_t<double, py::array::c_style | py::array::forcecast>::ensure(obj);
+  if (!a) throw py::value_error(what + " must be a numeric array");
+  return a;
+}
+}  // namespace
+
+Eigen::Matrix3Xd points_from_array(const py::handle& obj, const std::string& what) {
+  auto a = checked(obj, what);
+  if (a.ndim() != 2 || a.shape(1) != 3) {
+    throw py::value_error(what + " must have shape (N, 3), got " + shape_of(a));
+  }
+  const auto n = a.shape(0);
+  Eigen::Matrix3Xd out(3, n);
+  auto r = a.unchecked<2>();
+  for (py::ssize_t i = 0; i < n; ++i)
+    for (int k = 0; k < 3; ++k) out(k, i) = r(i, k);
+  return out;
+}
+
+Eigen::Vector3d point_from_array(const py::handle& obj, const std::string& what) {
+  auto a = checked(obj, what);
+  if (a.ndim() != 1 || a.shape(0) != 3) throw py::value_error(what + " must have shape (3,), got " + shape_of(a));
+  auto r = a.unchecked<1>();
+  return Eigen::Vector3d(r(0), r(1), r(2));
+}
+
+Eigen::VectorXd vector_from_array(const py::handle& obj, const std::string& what) {
+  if (obj.is_none()) return Eigen::VectorXd();
+  auto a = checked(obj, what);
+  if (a.ndim() != 1) throw py::value_error(what + " must have shape (N,), got " + shape_of(a));
+  auto r = a.unchecked<1>();
+  Eigen::VectorXd out(a.shape(0));
+  for (py::ssize_t i = 0; i < a.shape(0); ++i) out[i] = r(i);
+  return out;
+}
+
+Eigen::Isometry3d isometry_from_array(const py::handle& obj, const std::string& what, double tolerance) {
+  auto a = checked(obj, what);
+  if (a.ndim() != 2 || a.shape(0) != 4 || a.shape(1) != 4) {
+    throw py::value_error(what + " must have shape (4, 4), got " + shape_of(a));
+  }
+  Eigen::Matrix4d m;
+  auto r = a.unchecked<2>();
+  for (int i = 0; i < 4; ++i)
+    for (int j = 0; j < 4; ++j) m(i, j) = r(i, j);
+  if (!m.allFinite()) throw py::value_error(what + " contains non-finite values");
+  if ((m.row(3) - Eigen::RowVector4d(0, 0, 0, 1)).cwiseAbs().maxCoeff() > tolerance) {
+    throw py::value_error(what + " is not a rigid transform: its bottom row is not [0, 0, 0, 1]");
+  }
+  const Eigen::Matrix3d R = m.topLeftCorner<3, 3>();
+  const double ortho = (R.transpose() * R - Eigen::Matrix3d::Identity()).cwiseAbs().maxCoeff();
+  if (ortho > tolerance || R.determinant() < 0.0) {
+    std::ostringstream os;
+    os << what << " is not a rigid transform: its rotation block is off orthonormal by " << ortho
+       << " (det " << R.determinant() << "; tolerance " << tolerance << ")";
+    throw py::value_error(os.str());
+  }
+  Eigen::Isometry3d T = Eigen::Isometry3d::Identity();
+  T.linear() = R;
+  T.translation() = m.topRightCorner<3, 1>();
+  return T;
+}
+
+py::array_t<double> points_to_array(const Eigen::Matrix3Xd& points) {
+  py::array_t<double> out({static_cast<py::ssize_t>(points.cols()), static_cast<py::ssize_t>(3)});
+  auto w = out.mutable_unchecked<2>();
+  for (Eigen::Index i = 0; i < points.cols(); ++i)
+    for (int k = 0; k < 3; ++k) w(i, k) = points(k, i);
+  return out;
+}
+
+py::array_t<double> isometry_to_array(const Eigen::Isometry3d& T) {
+  py::array_t<double> out({static_cast<py::ssize_t>(4), static_cast<py::ssize_t>(4)});
+  auto w = out.mutable_unchecked<2>();
+  const Eigen::Matrix4d m = T.matrix();
+  for (int i = 0; i < 4; ++i)
+    for (int j = 0; j < 4; ++j) w(i, j) = m(i, j);
+  return out;
+}
+
+}  // namespace gbec::python

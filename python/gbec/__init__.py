@@ -1,0 +1,30 @@
+"""gbec: geometry-based hand-eye calibration of robot-mounted tools (Liu et al., GBEC).
+
+All lengths are millimetres. Transforms are named by direction: ``T_eff_marker`` maps
+marker-frame coordinates into the end-effector frame, ``p_eff = T_eff_marker @ p_marker``.
+"""
+
+from __future__ import annotations
+
+from gbec._core import __version__
+from gbec.calibration import CalibrationResult, calibrate
+from gbec.digitization import Digitization
+from gbec.errors import DegenerateGeometryError, GbecError, InputError
+from gbec.line_fit import LineFit, fit_line
+from gbec.registration import RegistrationResult, register_points
+from gbec.tool import Tool
+
+__all__ = [
+    "CalibrationResult",
+    "DegenerateGeometryError",
+    "Digitization",
+    "GbecError",
+    "InputError",
+    "LineFit",
+    "RegistrationResult",
+    "Tool",
+    "__version__",
+    "calibrate",
+    "fit_line",
+    "register_points",
+]

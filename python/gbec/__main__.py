@@ -1,0 +1,5 @@
+import sys
+
+from gbec.cli import main
+
+sys.exit(main())

@@ -1,0 +1,123 @@
+#include <gbec/errors.hpp>
+#include <gbec/registration.hpp>
+#include <gtest/gtest.h>
+
+#include "test_support.hpp"
+
+using gbec::register_points;
+
+TEST(Registration, RecoversRandomRigidTransformsExactly) {
+  std::mt19937 rng(1);
+  for (int trial = 0; trial < 200; ++trial) {
+    const int n = 3 + trial % 40;
+    const Eigen::Isometry3d T = gbec::test::random_transform(rng);
+    const Eigen::Matrix3Xd src = gbec::test::random_points(rng, n);
+    const Eigen::Matrix3Xd dst = T * src;
+    const auto r = register_points(src, dst);
+    EXPECT_LT((r.T_target_source.matrix() - T.matrix()).cwiseAbs().maxCoeff(), 1e-9) << "trial " << trial;
+    EXPECT_LT(r.fre_mm, 1e-9);
+    EXPECT_EQ(r.residuals_mm.size(), n);
+    EXPECT_NEAR(r.T_target_source.linear().determinant(), 1.0, 1e-12);
+  }
+}
+
+TEST(Registration, PlanarPointsGiveARotationNotAReflection) {
+  std::mt19937 rng(2);
+  for (int trial = 0; trial < 100; ++trial) {
+    Eigen::Matrix3Xd src = gbec::test::random_points(rng, 6);
+    src.row(2).setZero();  // planar: H has rank 2, the unconstrained optimum may reflect
+    const Eigen::Isometry3d T = gbec::test::random_transform(rng);
+    const auto r = register_points(src, T * src);
+    const Eigen::Matrix3d R = r.T_target_source.linear();
+    EXPECT_NEAR(R.determinant(), 1.0, 1e-12);
+    EXPECT_LT((R.transpose() * R - Eigen::Matrix3d::Identity()).norm(), 1e-12);
+    EXPECT_LT((r.T_target_source.matrix() - T.matrix()).cwiseAbs().maxCoeff(), 1e-9);
+  }
+}
+
+TEST(Registration, MirroredTargetStillYieldsAProperRotation) {
+  // target = a reflection of source: the best orthogonal map would be det −1; gbec must return
+  // the best proper rotation instead.
+  std::mt19937 rng(3);
+  const Eigen::Matrix3Xd src = gbec::test::random_points(rng, 10);
+  Eigen::Matrix3Xd dst = src;
+  dst.row(0) *= -1.0;
+  const auto r = register_points(src, dst);
+  EXPECT_NEAR(r.T_target_source.linear().determinant(), 1.0, 1e-12);
+  EXPECT_GT(r.fre_mm, 1.0);
+}
+
+TEST(Registration, WeightsSelectTheTrustedPoints) {
+  std::mt19937 rng(4);
+  const Eigen::Isometry3d T = gbec::test::random_transform(rng);
+  const Eigen::Matrix3Xd src = gbec::test::random_points(rng, 8);
+  Eigen::Matrix3Xd dst = T * src;
+  dst.col(7) += Eigen::Vector3d(20, -10, 5);  // corrupted pair, weight 0
+  Eigen::VectorXd w = Eigen::VectorXd::Ones(8);
+  w[7] = 0.0;
+  const auto r = register_points(src, dst, w);
+  EXPECT_LT((r.T_target_source.matrix() - T.matrix()).cwiseAbs().maxCoeff(), 1e-9);
+  EXPECT_NEAR(r.residuals_mm[7], std::sqrt(400.0 + 100.0 + 25.0), 1e-9);
+}
+
+TEST(Registration, MeanSquaredFreMatchesFitzpatrickPrediction) {
+  // E[FRE²] = (1 − 2/N) · FLE² with FLE² = 3σ² for isotropic noise σ per axis on the target.
+  const double sigma = 0.3;
+  for (int n : {6, 16, 80}) {
+    std::mt19937 rng(100 + n);
+    std::normal_distribution<double> noise(0.0, sigma);
+    const int trials = 4000;
+    double sum = 0.0;
+    for (int t = 0; t < trials; ++t) {
+      const Eigen::Isometry3d T = gbec::test::random_transform(rng);
+      const Eigen::Matrix3Xd src = gbec::test::random_points(rng, n);
+      Eigen::Matrix3Xd dst = T * src;
+      for (int j = 0; j < n; ++j) dst.col(j) += Eigen::Vector3d(noise(rng), noise(rng), noise(rng));
+      const double fre = register_points(src, dst).fre_mm;
+      sum += fre * fre;
+    }
+    const double predicted = (1.0 - 2.0 / n) * 3.0 * sigma * sigma;
+    EXPECT_NEAR(sum / trials / predicted, 1.0, 0.03) << "N = " << n;
+  }
+}
+
+TEST(Registration, RejectsBadInput) {
+  std::mt19937 rng(5);
+  const Eigen::Matrix3Xd p = gbec::test::random_points(rng, 5);
+  EXPECT_THROW(register_points(p.leftCols(2), p.leftCols(2)), std::invalid_argument);
+  EXPECT_THROW(register_points(p, p.leftCols(4)), std::invalid_argument);
+  Eigen::Matrix3Xd bad = p;
+  bad(1, 3) = std::numeric_limits<double>::quiet_NaN();
+  EXPECT_THROW(register_points(bad, p), std::invalid_argument);
+  EXPECT_THROW(register_points(p, bad), std::invalid_argument);
+  bad(1, 3) = std::numeric_limits<double>::infinity();
+  EXPECT_THROW(register_points(p, bad), std::invalid_argument);
+  Eigen::VectorXd w = Eigen::VectorXd::Ones(5);
+  w[2] = -1.0;
+  EXPECT_THROW(register_points(p, p, w), std::invalid_argument);
+  EXPECT_THROW(register_points(p, p, Eigen::VectorXd::Zero(5)), std::invalid_argument);
+  EXPECT_THROW(register_points(p, p, Eigen::VectorXd::Ones(4)), std::invalid_argument);
+}
+
+TEST(Registration, RejectsCollinearAndCoincidentPointsWithSingularValues) {
+  Eigen::Matrix3Xd line(3, 5);
+  for (int j = 0; j < 5; ++j) line.col(j) = Eigen::Vector3d(1, 2, 3) * j + Eigen::Vector3d(4, 5, 6);
+  try {
+    register_points(line, line);
+    FAIL() << "collinear points were accepted";
+  } catch (const gbec::DegenerateGeometryError& e) {
+    const std::string msg = e.what();
+    EXPECT_NE(msg.find("collinear"), std::string::npos) << msg;
+    EXPECT_NE(msg.find("singular values"), std::string::npos) << msg;
+  }
+  Eigen::Matrix3Xd nearly = line;
+  nearly(0, 2) += 1e-9;  // still collinear to 1e-6 relative
+  EXPECT_THROW(register_points(nearly, nearly), gbec::DegenerateGeometryError);
+  const Eigen::Matrix3Xd same = Eigen::Vector3d(1, 1, 1).replicate(1, 4);
+  try {
+    register_points(same, same);
+    FAIL() << "coincident points were accepted";
+  } catch (const gbec::DegenerateGeometryError& e) {
+    EXPECT_NE(std::string(e.what()).find("coincident"), std::string::npos);
+  }
+}
