@@ -38,7 +38,7 @@ test-python: install
 test: test-cpp test-python
 
 bench: build
-	$(PY) bench/bench_core.py
+	for f in bench/bench_*.py; do echo "== $$f"; $(PY) $$f || exit 1; done
 
 clean:
 	rm -rf $(BUILD)
