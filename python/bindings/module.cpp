@@ -11,9 +11,10 @@ PYBIND11_MODULE(_core, m) {
 
   // std::invalid_argument already maps to ValueError. Derived types are registered after their
   // base so that pybind11 tries them first.
-  static py::exception<gbec::GbecError> gbec_error(m, "GbecError", PyExc_RuntimeError);
-  static py::exception<gbec::DegenerateGeometryError> degenerate(m, "DegenerateGeometryError", gbec_error.ptr());
+  auto& gbec_error = py::register_exception<gbec::GbecError>(m, "GbecError", PyExc_RuntimeError);
+  py::register_exception<gbec::DegenerateGeometryError>(m, "DegenerateGeometryError", gbec_error.ptr());
 
   gbec::python::bind_core(m);
   // Further areas register here, one line each (see bindings.hpp).
+  gbec::python::bind_pivot(m);
 }

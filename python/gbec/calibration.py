@@ -4,10 +4,10 @@ from __future__ import annotations
 
 from collections.abc import Mapping
 
-import numpy as np
 from numpy.typing import ArrayLike
 
 from gbec import _core
+from gbec._arrays import as_float_array
 from gbec.tool import Tool
 
 CalibrationResult = _core.CalibrationResult
@@ -80,6 +80,6 @@ def calibrate(
         raise ValueError(f"unknown method {method!r}; choose one of: {', '.join(METHODS)}")
     if orientation not in ORIENTATIONS:
         raise ValueError(f"unknown orientation {orientation!r}; choose one of: {', '.join(ORIENTATIONS)}")
-    g = {str(k): np.asarray(v, dtype=float) for k, v in (grooves or {}).items()}
-    lm = {str(k): np.asarray(v, dtype=float) for k, v in (landmarks or {}).items()}
+    g = {str(k): as_float_array(v, f"groove '{k}' points") for k, v in (grooves or {}).items()}
+    lm = {str(k): as_float_array(v, f"landmark '{k}'") for k, v in (landmarks or {}).items()}
     return _core.calibrate(tool._model, g, lm, method, int(samples_per_groove), orientation)

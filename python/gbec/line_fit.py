@@ -2,10 +2,10 @@
 
 from __future__ import annotations
 
-import numpy as np
 from numpy.typing import ArrayLike
 
 from gbec import _core
+from gbec._arrays import as_float_array
 
 LineFit = _core.LineFit
 
@@ -38,5 +38,5 @@ def fit_line(points: ArrayLike, weights: ArrayLike | None = None) -> LineFit:
         All points coincide.
     """
     return _core.fit_line(
-        np.asarray(points, dtype=float), None if weights is None else np.asarray(weights, dtype=float)
+        as_float_array(points, "points"), None if weights is None else as_float_array(weights, "weights")
     )

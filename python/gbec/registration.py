@@ -2,10 +2,10 @@
 
 from __future__ import annotations
 
-import numpy as np
 from numpy.typing import ArrayLike
 
 from gbec import _core
+from gbec._arrays import as_float_array
 
 RegistrationResult = _core.RegistrationResult
 
@@ -44,7 +44,7 @@ def register_points(
         Coincident or collinear points (the message gives the singular values).
     """
     return _core.register_points(
-        np.asarray(source, dtype=float),
-        np.asarray(target, dtype=float),
-        None if weights is None else np.asarray(weights, dtype=float),
+        as_float_array(source, "source"),
+        as_float_array(target, "target"),
+        None if weights is None else as_float_array(weights, "weights"),
     )

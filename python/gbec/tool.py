@@ -185,6 +185,9 @@ class Tool:
                 except ValueError:
                     line = None
                 msg = msg.split(" (at line ")[0]
+            elif msg.endswith("(at end of document)"):
+                line = max(1, len(text.splitlines()))
+                msg = msg.replace(" (at end of document)", " at the end of the file")
             raise InputError(path, f"invalid TOML: {msg}", line=line) from None
         try:
             return cls.from_dict(data)

@@ -1,0 +1,423 @@
+"""The GBEC core through the bindings: registration, line fit, tool model, calibration."""
+
+from __future__ import annotations
+
+import importlib.metadata
+import json
+import threading
+
+import numpy as np
+import pytest
+from scipy.spatial.transform import Rotation
+
+import gbec
+from gbec.examples import example_digitization, example_tool
+from gbec.sim import random_transform, simulate_digitization
+
+
+def rotation_angle_deg(Ra: np.ndarray, Rb: np.ndarray) -> float:
+    c = (np.trace(Ra.T @ Rb) - 1.0) / 2.0
+    return float(np.degrees(np.arccos(np.clip(c, -1.0, 1.0))))
+
+
+def apply(T: np.ndarray, p: np.ndarray) -> np.ndarray:
+    return p @ T[:3, :3].T + T[:3, 3]
+
+
+# -- version -----------------------------------------------------------------------------------
+def test_version_has_one_source():
+    assert gbec.__version__ == importlib.metadata.version("gbec")
+    assert gbec.__version__.count(".") == 2
+
+
+# -- registration ------------------------------------------------------------------------------
+def test_register_points_recovers_random_transforms_exactly(rng):
+    for n in (3, 4, 16, 80):
+        for _ in range(20):
+            T = random_transform(rng, 200.0)
+            src = rng.uniform(-50, 50, size=(n, 3))
+            r = gbec.register_points(src, apply(T, src))
+            assert np.max(np.abs(r.transform - T)) < 1e-9
+            assert r.fre < 1e-9
+            assert r.residuals.shape == (n,)
+            assert r.transform.shape == (4, 4)
+
+
+def test_register_points_matches_scipy_kabsch_on_noisy_data(rng):
+    # Independent implementation: scipy's align_vectors solves the same weighted Wahba problem
+    # on the centred points; the translation follows from the centroids.
+    for _ in range(50):
+        n = int(rng.integers(4, 40))
+        T = random_transform(rng)
+        src = rng.uniform(-60, 60, size=(n, 3))
+        dst = apply(T, src) + rng.normal(scale=0.5, size=(n, 3))
+        w = rng.uniform(0.1, 2.0, size=n)
+        ours = gbec.register_points(src, dst, weights=w)
+        cs, cd = (w @ src) / w.sum(), (w @ dst) / w.sum()
+        rot, _ = Rotation.align_vectors(dst - cd, src - cs, weights=w)
+        R = rot.as_matrix()
+        assert np.max(np.abs(ours.transform[:3, :3] - R)) < 1e-9
+        assert np.max(np.abs(ours.transform[:3, 3] - (cd - R @ cs))) < 1e-9
+        resid = np.linalg.norm(apply(ours.transform, src) - dst, axis=1)
+        assert np.allclose(ours.residuals, resid, atol=1e-12)
+        assert ours.fre == pytest.approx(np.sqrt(w @ resid**2 / w.sum()), rel=1e-12)
+
+
+def test_register_points_never_returns_a_reflection(rng):
+    src = rng.uniform(-50, 50, size=(8, 3))
+    src[:, 2] = 0.0  # planar
+    T = random_transform(rng)
+    r = gbec.register_points(src, apply(T, src))
+    assert np.linalg.det(r.transform[:3, :3]) == pytest.approx(1.0, abs=1e-12)
+    assert np.max(np.abs(r.transform - T)) < 1e-9
+    mirrored = src.copy()
+    mirrored[:, 0] *= -1
+    mirrored[:, 2] = rng.normal(size=8)
+    r = gbec.register_points(src + rng.normal(scale=1.0, size=src.shape), mirrored)
+    R = r.transform[:3, :3]
+    assert np.linalg.det(R) == pytest.approx(1.0, abs=1e-12)
+    assert np.allclose(R.T @ R, np.eye(3), atol=1e-12)
+
+
+def test_register_points_fre_statistics_follow_fitzpatrick(rng):
+    sigma, n, trials = 0.25, 16, 3000
+    fre2 = []
+    for _ in range(trials):
+        src = rng.uniform(-50, 50, size=(n, 3))
+        dst = apply(random_transform(rng), src) + rng.normal(scale=sigma, size=(n, 3))
+        fre2.append(gbec.register_points(src, dst).fre ** 2)
+    predicted = (1 - 2 / n) * 3 * sigma**2
+    assert np.mean(fre2) / predicted == pytest.approx(1.0, abs=0.04)
+
+
+@pytest.mark.parametrize(
+    "source,target,weights,fragment",
+    [
+        (np.zeros((2, 3)), np.zeros((2, 3)), None, "at least 3 point pairs"),
+        (np.zeros((4, 3)), np.zeros((5, 3)), None, "source has 4 points but target has 5"),
+        (np.zeros((4, 2)), np.zeros((4, 2)), None, "must have shape (N, 3), got (4, 2)"),
+        (np.zeros(12), np.zeros(12), None, "must have shape (N, 3), got (12,)"),
+        (np.eye(3), np.eye(3), [1, -1, 1], "weight 1 is -1"),
+        (np.eye(3), np.eye(3), [0, 0, 0], "all weights are zero"),
+        (np.eye(3), np.eye(3), [1, 1], "got 2 weights for 3 points"),
+        (np.array([[0, 0, 0], [1, np.nan, 0], [0, 1, 0]]), np.eye(3), None, "non-finite"),
+        ([["a", "b", "c"]] * 3, np.eye(3), None, "numeric"),
+    ],
+)
+def test_register_points_rejects_bad_input(source, target, weights, fragment):
+    with pytest.raises(ValueError) as e:
+        gbec.register_points(source, target, weights)
+    assert fragment in str(e.value)
+
+
+def test_register_points_rejects_collinear_points_naming_the_singular_values():
+    line = np.outer(np.arange(5.0), [1.0, 2.0, 3.0])
+    with pytest.raises(gbec.DegenerateGeometryError, match=r"collinear \(singular values") as e:
+        gbec.register_points(line, line)
+    assert isinstance(e.value, gbec.GbecError)
+    with pytest.raises(gbec.DegenerateGeometryError, match="coincident"):
+        gbec.register_points(np.ones((4, 3)), np.ones((4, 3)))
+
+
+def test_register_points_runs_in_threads_with_the_gil_released(rng):
+    src = rng.uniform(-50, 50, size=(80, 3))
+    T = random_transform(rng)
+    dst = apply(T, src)
+    errors = []
+
+    def work():
+        for _ in range(200):
+            errors.append(np.max(np.abs(gbec.register_points(src, dst).transform - T)))
+
+    threads = [threading.Thread(target=work) for _ in range(4)]
+    for t in threads:
+        t.start()
+    for t in threads:
+        t.join()
+    assert len(errors) == 800 and max(errors) < 1e-9
+
+
+# -- line fit ----------------------------------------------------------------------------------
+def test_fit_line_recovers_a_known_line():
+    d = np.array([2.0, -1.0, 2.0]) / 3.0
+    pts = np.array([10.0, 5.0, -3.0]) + np.outer(np.linspace(-20, 20, 41), d)
+    f = gbec.fit_line(pts)
+    assert np.allclose(f.direction, d, atol=1e-12)  # oriented along the point order
+    assert f.rms < 1e-9 and f.max < 1e-9
+    assert f.extent == pytest.approx((-20.0, 20.0), abs=1e-9)
+    assert np.allclose(f.point_at(f.extent[0]), pts[0], atol=1e-9)
+    flipped = gbec.fit_line(pts[::-1])
+    assert np.allclose(flipped.direction, -d, atol=1e-12)
+
+
+def test_fit_line_matches_numpy_svd(rng):
+    pts = rng.normal(size=(200, 3)) * [30.0, 0.5, 0.3] + [1.0, 2.0, 3.0]
+    f = gbec.fit_line(pts)
+    c = pts.mean(axis=0)
+    _, _, vt = np.linalg.svd(pts - c)
+    assert abs(abs(f.direction @ vt[0]) - 1.0) < 1e-12
+    perp = (pts - c) - np.outer((pts - c) @ f.direction, f.direction)
+    assert np.allclose(f.distances, np.linalg.norm(perp, axis=1), atol=1e-12)
+    assert f.rms == pytest.approx(np.sqrt(np.mean(f.distances**2)), rel=1e-12)
+
+
+def test_fit_line_rejects_bad_input():
+    with pytest.raises(ValueError, match="at least 2 points"):
+        gbec.fit_line(np.zeros((1, 3)))
+    with pytest.raises(ValueError, match="non-finite"):
+        gbec.fit_line([[0, 0, 0], [1, np.inf, 0]])
+    with pytest.raises(gbec.DegenerateGeometryError, match="coincide"):
+        gbec.fit_line(np.ones((5, 3)))
+
+
+# -- tool model --------------------------------------------------------------------------------
+def test_circular_flange_follows_equation_one():
+    thetas = [0.0, 100.0, 230.0]
+    tool = gbec.Tool.circular_flange(radius=42.0, thetas_deg=thetas, heights=[1.0, 2.0, 3.0])
+    for i, (name, p) in enumerate(tool.landmarks.items()):
+        th = np.radians(thetas[i])
+        assert name == f"L{i + 1}"
+        assert np.allclose(p, [42.0 * np.cos(th), 42.0 * np.sin(th), i + 1.0], atol=1e-12)
+
+
+def test_tool_grooves_may_name_landmarks_and_keep_their_order():
+    tool = gbec.Tool(
+        landmarks={"a": [0, 0, 0], "b": [10, 0, 0], "c": [0, 10, 0]},
+        grooves={"z": ("a", "b"), "y": ([0, 0, 5], "c")},
+    )
+    assert list(tool.grooves) == ["z", "y"]
+    assert np.allclose(tool.grooves["z"][1], [10, 0, 0])
+    assert np.allclose(tool.grooves["y"][0], [0, 0, 5])
+
+
+@pytest.mark.parametrize(
+    "kwargs,fragment",
+    [
+        ({"landmarks": {"a": [0, 0, 0], "b": [1, 0, 0]}}, "at least 3"),
+        ({"landmarks": {"a": [0, 0, 0], "b": [1, 0, 0], "c": [2, 0, 0]}}, "collinear"),
+        ({"landmarks": {"a": [0, 0, 0], "b": [1, 0], "c": [2, 1, 0]}}, "landmark 'b' must be 3 numbers"),
+        ({"landmarks": {"a": [0, 0, np.nan], "b": [1, 0, 0], "c": [0, 1, 0]}}, "non-finite"),
+        ({"landmarks": {"a": [0, 0, 0], "b": [1, 0, 0], "c": [0, 1, 0]}, "grooves": {"a": ("a", "b")}}, "used twice"),
+        ({"landmarks": {"a": [0, 0, 0], "b": [1, 0, 0], "c": [0, 1, 0]}, "grooves": {"g": ("a", "q")}}, "names landmark 'q'"),
+        ({"landmarks": {"a": [0, 0, 0], "b": [1, 0, 0], "c": [0, 1, 0]}, "grooves": {"g": ("a", "a")}}, "coincident start and end"),
+    ],
+)
+def test_tool_validation_names_the_problem(kwargs, fragment):
+    with pytest.raises(ValueError) as e:
+        gbec.Tool(**kwargs)
+    assert fragment in str(e.value)
+
+
+def test_bundled_tools():
+    holder = example_tool("tms_holder")
+    assert len(holder.grooves) == 8 and len(holder.landmarks) == 16
+    start, end = holder.grooves["G1"]
+    assert np.allclose(start, holder.landmarks["L1"]) and np.allclose(end, holder.landmarks["L2"])
+    guide = example_tool("drill_guide")
+    assert list(guide.landmarks) == ["D1", "D2", "D3", "D4"] and not guide.grooves
+    d = [np.linalg.norm(a - b) for i, a in enumerate(guide.landmarks.values()) for b in list(guide.landmarks.values())[i + 1 :]]
+    assert min(abs(x - y) for i, x in enumerate(d) for y in d[i + 1 :]) > 1.0  # asymmetric
+
+
+@pytest.mark.parametrize("suffix", [".toml", ".json"])
+def test_tool_file_round_trip(tmp_path, suffix):
+    holder = example_tool("tms_holder")
+    path = tmp_path / f"holder{suffix}"
+    holder.to_file(path)
+    again = gbec.Tool.from_file(path)
+    assert again.name == "tms_holder"
+    for name, p in holder.landmarks.items():
+        assert np.array_equal(again.landmarks[name], p)
+    for name, (a, b) in holder.grooves.items():
+        assert np.array_equal(again.grooves[name][0], a) and np.array_equal(again.grooves[name][1], b)
+    assert [p.name for p in tmp_path.iterdir()] == [path.name]  # no temp file left behind
+
+
+def test_tool_file_units_in_metres(tmp_path):
+    path = tmp_path / "m.toml"
+    path.write_text('units = "m"\n[landmarks]\na = [0, 0, 0]\nb = [0.1, 0, 0]\nc = [0, 0.05, 0]\n')
+    assert np.allclose(gbec.Tool.from_file(path).landmarks["b"], [100.0, 0, 0])
+
+
+@pytest.mark.parametrize(
+    "text,fragment,line",
+    [
+        ('units = "mm"\n[landmarks]\na = [0, 0, 0\n', "invalid TOML", 3),
+        ('units = "inch"\n', "units must be 'mm' or 'm'", None),
+        ('colour = "red"\n', "unknown key(s) colour", None),
+        ("[grooves]\ng = { start = [0, 0, 0] }\n", "grooves.g must be", None),
+        ("[flange]\nradius = 10\nangles_deg = [0, 90]\n", "[flange] must have exactly", None),
+    ],
+)
+def test_tool_file_errors_name_path_and_line(tmp_path, text, fragment, line):
+    path = tmp_path / "bad.toml"
+    path.write_text(text)
+    with pytest.raises(gbec.InputError) as e:
+        gbec.Tool.from_file(path)
+    assert fragment in str(e.value)
+    assert str(path) in str(e.value)
+    assert e.value.line == line
+
+
+def test_tool_file_missing(tmp_path):
+    with pytest.raises(gbec.InputError, match="cannot read tool file"):
+        gbec.Tool.from_file(tmp_path / "nope.toml")
+
+
+# -- calibration -------------------------------------------------------------------------------
+@pytest.mark.parametrize("method", ["grooves", "landmarks", "combined"])
+def test_calibrate_recovers_known_transform_without_noise(rng, method):
+    tool = example_tool("tms_holder")
+    for _ in range(5):
+        T = random_transform(rng, 200.0)
+        dig, _ = simulate_digitization(tool, T, rng, sigma_mm=0.0)
+        r = gbec.calibrate(tool, grooves=dig.grooves, landmarks=dig.landmarks, method=method)
+        assert np.max(np.abs(r.T_eff_marker - T)) < 1e-9
+        assert r.method == method
+        assert np.linalg.det(r.T_eff_marker[:3, :3]) == pytest.approx(1.0, abs=1e-12)
+
+
+def test_calibrate_grooves_matches_a_plain_numpy_implementation(rng):
+    # The paper's method written independently in numpy: SVD line fit, extreme projections,
+    # n samples paired with n CAD points, Kabsch via scipy.
+    tool = example_tool("tms_holder")
+    T = random_transform(rng, 150.0)
+    dig, _ = simulate_digitization(tool, T, rng, sigma_mm=0.25, landmarks=False)
+    n = 10
+    src, dst = [], []
+    for name, pts in dig.grooves.items():
+        c = pts.mean(axis=0)
+        d = np.linalg.svd(pts - c)[2][0]
+        t = (pts - c) @ d
+        if np.cov(np.arange(len(t)), t)[0, 1] < 0:
+            d, t = -d, -t
+        f = np.linspace(0.0, 1.0, n)
+        src.append(c + np.outer(t.min() + f * (t.max() - t.min()), d))
+        a, b = tool.grooves[name]
+        dst.append(a + np.outer(f, b - a))
+    src, dst = np.vstack(src), np.vstack(dst)
+    cs, cd = src.mean(axis=0), dst.mean(axis=0)
+    R = Rotation.align_vectors(dst - cd, src - cs)[0].as_matrix()
+    r = gbec.calibrate(tool, grooves=dig.grooves, samples_per_groove=n)
+    assert np.max(np.abs(r.T_eff_marker[:3, :3] - R)) < 1e-9
+    assert np.max(np.abs(r.T_eff_marker[:3, 3] - (cd - R @ cs))) < 1e-9
+    assert r.num_pairs == 8 * n
+
+
+def test_calibrate_reports_line_errors_residuals_and_fle(rng):
+    tool = example_tool("tms_holder")
+    T = random_transform(rng, 150.0)
+    sigma = 0.25
+    dig, _ = simulate_digitization(tool, T, rng, sigma_mm=sigma)
+    r = gbec.calibrate(tool, grooves=dig.grooves, landmarks=dig.landmarks)
+    assert list(r.groove_residuals) == [f"G{i}" for i in range(1, 9)]  # tool order
+    assert list(r.landmark_residuals) == [f"L{i}" for i in range(1, 17)]
+    for name, pts in dig.grooves.items():
+        f = gbec.fit_line(pts)
+        assert r.line_errors[name] == pytest.approx(f.rms, rel=1e-12)
+        assert r.lines[name].rms == pytest.approx(f.rms, rel=1e-12)
+    # FLE before line correction ≈ σ√2 (2-D perpendicular scatter); the fitted lines sit closer.
+    assert r.fle_before == pytest.approx(sigma * np.sqrt(2.0), rel=0.1)
+    assert r.fle_after < 0.5 * r.fle_before
+    # Landmark residuals computed from the returned transform.
+    for name, q in dig.landmarks.items():
+        expected = np.linalg.norm(apply(r.T_eff_marker, q[None])[0] - tool.landmarks[name])
+        assert r.landmark_residuals[name] == pytest.approx(expected, rel=1e-9)
+    lm_only = gbec.calibrate(tool, landmarks=dig.landmarks, method="landmarks")
+    assert lm_only.fle_before is None and lm_only.fle_after is None and lm_only.grooves == []
+
+
+def test_calibrate_noisy_accuracy_on_the_bundled_example():
+    tool = example_tool("tms_holder")
+    dig, truth = example_digitization()
+    r = gbec.calibrate(tool, grooves=dig.grooves)
+    assert rotation_angle_deg(r.T_eff_marker[:3, :3], truth[:3, :3]) < 0.5
+    assert np.linalg.norm(r.T_eff_marker[:3, 3] - truth[:3, 3]) < 0.5
+
+
+def test_calibrate_best_fit_orientation_fixes_a_reversed_trace(rng):
+    tool = example_tool("tms_holder")
+    T = random_transform(rng)
+    dig, _ = simulate_digitization(tool, T, rng, sigma_mm=0.0, landmarks=False)
+    dig.grooves["G5"] = dig.grooves["G5"][::-1]
+    assert gbec.calibrate(tool, grooves=dig.grooves).fre > 1.0
+    r = gbec.calibrate(tool, grooves=dig.grooves, orientation="best-fit")
+    assert np.max(np.abs(r.T_eff_marker - T)) < 1e-9
+    assert [g.reversed for g in r.grooves] == [g.name == "G5" for g in r.grooves]
+
+
+def test_calibrate_errors(rng):
+    tool = example_tool("tms_holder")
+    dig, _ = simulate_digitization(tool, np.eye(4), rng, sigma_mm=0.0, points_per_groove=10)
+    with pytest.raises(ValueError, match="no groove 'G9'; its grooves are: G1, G2"):
+        gbec.calibrate(tool, grooves={**dig.grooves, "G9": dig.grooves["G1"]})
+    with pytest.raises(ValueError, match="no landmark 'X'"):
+        gbec.calibrate(tool, grooves=dig.grooves, landmarks={"X": [0, 0, 0]})
+    with pytest.raises(ValueError, match="unknown method 'icp'"):
+        gbec.calibrate(tool, grooves=dig.grooves, method="icp")
+    with pytest.raises(ValueError, match="orientation"):
+        gbec.calibrate(tool, grooves=dig.grooves, orientation="random")
+    with pytest.raises(ValueError, match="at least 3 digitized landmarks"):
+        gbec.calibrate(tool, landmarks={"L1": dig.landmarks["L1"]}, method="landmarks")
+    with pytest.raises(ValueError, match="no groove was digitized"):
+        gbec.calibrate(tool, landmarks=dig.landmarks)
+    with pytest.raises(ValueError, match=r"groove 'G2' points must have shape \(N, 3\)"):
+        gbec.calibrate(tool, grooves={"G2": np.zeros((4, 2))})
+    with pytest.raises(gbec.DegenerateGeometryError, match="do not fix the transform"):
+        gbec.calibrate(tool, grooves={"G1": dig.grooves["G1"]})
+    with pytest.raises(TypeError, match="gbec.Tool"):
+        gbec.calibrate("tms_holder", grooves=dig.grooves)
+
+
+# -- digitization file and demo ----------------------------------------------------------------
+def test_digitization_csv_round_trip(tmp_path, rng):
+    tool = example_tool("tms_holder")
+    dig, _ = simulate_digitization(tool, random_transform(rng), rng, points_per_groove=7)
+    path = tmp_path / "d.csv"
+    dig.to_csv(path)
+    again = gbec.Digitization.from_csv(path)
+    assert list(again.grooves) == list(dig.grooves)
+    for k in dig.grooves:
+        assert np.allclose(again.grooves[k], dig.grooves[k], atol=1e-6)
+    for k in dig.landmarks:
+        assert np.allclose(again.landmarks[k], dig.landmarks[k], atol=1e-6)
+
+
+@pytest.mark.parametrize(
+    "text,fragment,line",
+    [
+        ("", "empty digitization file", None),
+        ("feature,kind,x,y,z\n", "expected the header", 1),
+        ("feature,kind,x_mm,y_mm,z_mm\nG1,groove,1,2\n", "expected 5 columns", 2),
+        ("feature,kind,x_mm,y_mm,z_mm\nG1,groove,1,2,3\nG1,groove,1,b,3\n", "non-numeric", 3),
+        ("feature,kind,x_mm,y_mm,z_mm\nG1,trace,1,2,3\n", "kind must be", 2),
+        ("feature,kind,x_mm,y_mm,z_mm\nL1,landmark,1,2,3\nL1,landmark,1,2,3\n", "listed twice", 3),
+        ("feature,kind,x_mm,y_mm,z_mm\nG1,groove,1,nan,3\n", "non-finite", 2),
+    ],
+)
+def test_digitization_csv_errors(tmp_path, text, fragment, line):
+    path = tmp_path / "bad.csv"
+    path.write_text(text)
+    with pytest.raises(gbec.InputError) as e:
+        gbec.Digitization.from_csv(path)
+    assert fragment in str(e.value) and e.value.line == line
+
+
+def test_demo_prints_the_transform_and_its_error(capsys):
+    from gbec.cli import main
+
+    assert main(["demo"]) == 0
+    out = capsys.readouterr().out
+    assert "T_eff_marker (maps marker coordinates to end-effector coordinates, mm):" in out
+    assert "FLE over all groove points" in out
+    last = out.strip().splitlines()[-1]
+    rot = float(last.split("rotation ")[1].split(" deg")[0])
+    trans = float(last.split("translation ")[1].split(" mm")[0])
+    assert rot < 0.5 and trans < 0.5
+
+
+def test_example_truth_file_is_a_rigid_transform():
+    _, truth = example_digitization()
+    assert np.allclose(truth[:3, :3].T @ truth[:3, :3], np.eye(3), atol=1e-12)
+    assert np.allclose(truth[3], [0, 0, 0, 1])
+    json.dumps(truth.tolist())
