@@ -77,6 +77,17 @@ if(GBEC_BUILD_TESTS)
   set_tests_properties(cpp_consumer_example PROPERTIES TIMEOUT 600)
 endif()
 
+## Bench ##
+if(GBEC_BUILD_TESTS)
+  # C++ halves of the benchmarks in bench/ (run by their Python drivers; never by ctest).
+  file(GLOB GBEC_BENCH_SOURCES CONFIGURE_DEPENDS ${CMAKE_CURRENT_SOURCE_DIR}/bench/bench_*.cpp)
+  foreach(bench_source ${GBEC_BENCH_SOURCES})
+    get_filename_component(bench_name ${bench_source} NAME_WE)
+    add_executable(${bench_name} ${bench_source})
+    target_link_libraries(${bench_name} PRIVATE gbec)
+  endforeach()
+endif()
+
 ## Install ##
 include(GNUInstallDirs)
 include(CMakePackageConfigHelpers)

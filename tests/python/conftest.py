@@ -10,8 +10,3 @@ import pytest
 def rng() -> np.random.Generator:
     return np.random.default_rng(12345)
 
-
-def rotation_angle_deg(Ra: np.ndarray, Rb: np.ndarray) -> float:
-    """Angle of Ra^T Rb in degrees."""
-    c = (np.trace(Ra.T @ Rb) - 1.0) / 2.0
-    return float(np.degrees(np.arccos(np.clip(c, -1.0, 1.0))))
