@@ -4,6 +4,7 @@
 #include <gbec/calibration.hpp>
 #include <gbec/errors.hpp>
 #include <gbec/line_fit.hpp>
+#include <gbec/pivot.hpp>
 #include <gbec/registration.hpp>
 #include <gbec/tool_model.hpp>
 #include <gbec/version.hpp>

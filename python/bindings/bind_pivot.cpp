@@ -1,0 +1,73 @@
+// Bindings for probe pivot calibration.
+#include <gbec/pivot.hpp>
+
+#include <sstream>
+
+#include "bindings.hpp"
+
+namespace gbec::python {
+
+namespace {
+
+PivotMethod pivot_method_from_string(const std::string& s) {
+  if (s == "algebraic") return PivotMethod::Algebraic;
+  if (s == "sphere") return PivotMethod::Sphere;
+  throw std::invalid_argument("unknown pivot method '" + s + "'; choose 'algebraic' or 'sphere'");
+}
+
+std::vector<Eigen::Isometry3d> poses_from_array(const py::handle& obj, const std::string& what) {
+  auto a = py::array_t<double, py::array::c_style | py::array::forcecast>::ensure(obj);
+  if (!a) throw py::value_error(what + " must be a numeric array of shape (N, 4, 4)");
+  if (a.ndim() != 3 || a.shape(1) != 4 || a.shape(2) != 4) {
+    std::ostringstream os;
+    os << what << " must have shape (N, 4, 4), got (";
+    for (py::ssize_t i = 0; i < a.ndim(); ++i) os << (i ? ", " : "") << a.shape(i);
+    os << (a.ndim() == 1 ? ",)" : ")");
+    throw py::value_error(os.str());
+  }
+  std::vector<Eigen::Isometry3d> out;
+  out.reserve(static_cast<std::size_t>(a.shape(0)));
+  for (py::ssize_t i = 0; i < a.shape(0); ++i) {
+    out.push_back(isometry_from_array(a[py::int_(i)], what + "[" + std::to_string(i) + "]"));
+  }
+  return out;
+}
+
+}  // namespace
+
+void bind_pivot(py::module_& m) {
+  py::class_<PivotResult>(m, "PivotResult", "Probe pivot calibration result; see gbec.pivot_calibration.")
+      .def_readonly("tip", &PivotResult::tip_probe_mm, "(3,) tip offset in the probe marker frame, mm.")
+      .def_readonly("pivot", &PivotResult::pivot_cam_mm, "(3,) pivot point in the tracker frame, mm.")
+      .def_readonly("residuals", &PivotResult::residuals_mm, "(N,) per-pose |R_i tip + t_i - pivot|, mm.")
+      .def_readonly("rms", &PivotResult::rms_mm, "RMS residual, mm.")
+      .def_readonly("max", &PivotResult::max_mm, "Largest residual, mm.")
+      .def_readonly("rotation_spread_deg", &PivotResult::rotation_spread_deg,
+                    "RMS rotation about the least-varied direction, degrees.")
+      .def_readonly("max_rotation_deg", &PivotResult::max_rotation_deg,
+                    "Largest rotation of a pose from the first, degrees.")
+      .def_readonly("num_poses", &PivotResult::num_poses, "Poses used.")
+      .def_property_readonly("method", [](const PivotResult& r) { return to_string(r.method); })
+      .def("__repr__", [](const PivotResult& r) {
+        std::ostringstream os;
+        os << "PivotResult(tip=[" << r.tip_probe_mm.transpose() << "] mm, rms=" << r.rms_mm << " mm, n=" << r.num_poses
+           << ")";
+        return os.str();
+      });
+
+  m.def(
+      "pivot_calibration",
+      [](const py::object& T_cam_probe, const std::string& method, double min_rotation_spread_deg, int min_poses) {
+        PivotOptions opt;
+        opt.method = pivot_method_from_string(method);
+        opt.min_rotation_spread_deg = min_rotation_spread_deg;
+        opt.min_poses = min_poses;
+        const auto poses = poses_from_array(T_cam_probe, "T_cam_probe");
+        py::gil_scoped_release release;
+        return pivot_calibration(poses, opt);
+      },
+      py::arg("T_cam_probe"), py::arg("method") = "algebraic", py::arg("min_rotation_spread_deg") = 5.0,
+      py::arg("min_poses") = 4);
+}
+
+}  // namespace gbec::python
