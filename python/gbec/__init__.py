@@ -13,11 +13,15 @@ from gbec.errors import DegenerateGeometryError, GbecError, InputError
 from gbec.line_fit import LineFit, fit_line
 from gbec.registration import RegistrationResult, register_points
 from gbec.tool import Tool
+from gbec import io
+from gbec.pivot import PivotCalibration, pivot_calibration
+from gbec.tracing import digitize, landmark_touch, segment
 
 __all__ = [
     "CalibrationResult",
     "DegenerateGeometryError",
     "Digitization",
+    "PivotCalibration",
     "GbecError",
     "InputError",
     "LineFit",
@@ -25,6 +29,11 @@ __all__ = [
     "Tool",
     "__version__",
     "calibrate",
+    "digitize",
     "fit_line",
+    "io",
+    "landmark_touch",
+    "pivot_calibration",
     "register_points",
+    "segment",
 ]

@@ -2,18 +2,30 @@
 
 Exit codes: 0 success; 2 bad input (a one-line message naming the file, line and problem, and
 no output file written); 1 an unexpected internal error (with its traceback).
+
+Subcommands: ``demo``, ``info`` (what a tracker file holds), ``pivot`` (probe tip from a pivot
+recording), ``calibrate`` (GBEC from a session file or one continuous recording), ``handeye``
+(AX=XB from robot poses and tracker poses), ``convert`` (a result or transform file to another
+format, or a tracker file to a pose table).
 """
 
 from __future__ import annotations
 
 import argparse
+import json
+import os
 import sys
+import traceback
+import warnings
 from collections.abc import Sequence
+from pathlib import Path
+from typing import Any
 
 import numpy as np
 
 import gbec
-from gbec.errors import GbecError
+from gbec._atomic import atomic_write
+from gbec.errors import GbecError, InputError
 
 EXIT_OK, EXIT_INTERNAL, EXIT_INPUT = 0, 1, 2
 
@@ -62,32 +74,505 @@ def _cmd_demo(args: argparse.Namespace) -> int:
     return EXIT_OK
 
 
+# -- shared pieces ---------------------------------------------------------------------------
+
+
+class _Progress:
+    """A one-line progress indication on stderr, shown only when stderr is a terminal."""
+
+    def __init__(self, label: str) -> None:
+        self.label = label
+        self.enabled = sys.stderr.isatty()
+        self.last = -1
+
+    def __call__(self, fraction: float) -> None:
+        if not self.enabled:
+            return
+        pct = int(fraction * 100)
+        if pct != self.last:
+            self.last = pct
+            end = "\n" if pct >= 100 else ""
+            print(f"\rreading {self.label}: {pct:3d}%", end=end, file=sys.stderr, flush=True)
+
+
+def _read(path: str, fmt: str | None, units: str | None) -> dict[str, gbec.io.PoseStream]:
+    return gbec.io.read_tracker(path, format=fmt, units=units, progress=_Progress(path))
+
+
+def _xyz(text: str, what: str) -> np.ndarray:
+    try:
+        v = np.array([float(x) for x in text.replace(" ", "").split(",")])
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"{what} must be X,Y,Z numbers in mm, got {text!r}") from None
+    if v.shape != (3,) or not np.all(np.isfinite(v)):
+        raise argparse.ArgumentTypeError(f"{what} must be X,Y,Z (three numbers, mm), got {text!r}")
+    return v
+
+
+def _tip(text: str) -> np.ndarray:
+    return _xyz(text, "--tip")
+
+
+def _frames(text: str) -> tuple[int | None, int | None]:
+    try:
+        a, b = text.split(":") if ":" in text else (text, text)
+        return (int(a) if a else None, int(b) if b else None)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"--frames must be FIRST:LAST frame numbers (either may be empty), got {text!r}") from None
+
+
+def _check_outputs(paths: Sequence[str]) -> None:
+    """Refuse unknown suffixes and missing directories before any work, so nothing is half-written."""
+    for p in paths:
+        gbec.io.writers.output_format(p)
+        parent = Path(p).parent
+        if not parent.is_dir():
+            raise InputError(p, f"cannot write: the directory {str(parent)!r} does not exist")
+
+
+def _write_outputs(paths: Sequence[str], T: np.ndarray, result: Any, inputs: dict[str, Any]) -> None:
+    rendered = [(p, gbec.io.writers.render_output(p, T, result, inputs)) for p in paths]
+    for p, data in rendered:
+        atomic_write(p, data)
+
+
+def _print_json(d: Any) -> None:
+    print(gbec.io.writers.dumps(d))
+
+
+# -- info ------------------------------------------------------------------------------------
+
+
+def _cmd_info(args: argparse.Namespace) -> int:
+    fmt = args.format or gbec.io.detect_format(args.file)
+    streams = _read(args.file, fmt, args.units)
+    tools = []
+    for key, s in streams.items():
+        n = len(s)
+        info = {
+            "name": key,
+            "label": s.label,
+            "frames": n,
+            "valid": s.num_valid,
+            "missing": s.num_missing,
+            "missing_percent": 100.0 * s.num_missing / n if n else 0.0,
+            "first_frame": int(s.frame[0]) if n else None,
+            "last_frame": int(s.frame[-1]) if n else None,
+            "rate_hz": s.rate_hz,
+            "duration_s": float(s.time[-1] - s.time[0]) if s.time is not None and n > 1 else None,
+            "states": s.status_counts(),
+            "mean_error_mm": float(np.nanmean(s.error)) if np.any(np.isfinite(s.error)) else None,
+        }
+        tools.append(info)
+    units = next(iter(streams.values())).units if streams else None
+    if args.json:
+        _print_json({"file": args.file, "format": fmt, "units": units, "tools": tools})
+        return EXIT_OK
+    print(f"{args.file}: {fmt}, positions in {units} (reported in mm), {len(tools)} tool(s)")
+    print(f"{'tool':<20}{'frames':>8}{'valid':>8}{'missing':>9}{'rate Hz':>9}  states")
+    for t in tools:
+        rate = f"{t['rate_hz']:.1f}" if t["rate_hz"] else "-"
+        states = ", ".join(f"{k} {v}" for k, v in t["states"].items())
+        print(f"{t['name']:<20}{t['frames']:>8}{t['valid']:>8}{t['missing_percent']:>8.1f}%{rate:>9}  {states}")
+        if t["label"] and t["label"] != t["name"]:
+            print(f"  label: {t['label']}")
+    return EXIT_OK
+
+
+# -- pivot -----------------------------------------------------------------------------------
+
+
+def _pivot_from_file(path: str, probe: str, fmt: str | None, units: str | None, frames, method: str,
+                     min_spread: float) -> gbec.PivotCalibration:
+    s = gbec.io.select_tool(_read(path, fmt, units), probe, path)
+    if frames is not None:
+        s = s.between(*frames)
+    try:
+        return gbec.pivot_calibration(s, method=method, min_rotation_spread_deg=min_spread)
+    except (ValueError, GbecError) as e:
+        if isinstance(e, InputError):
+            raise
+        msg = str(e).removeprefix("pivot_calibration: ")
+        raise InputError(path, f"tool {s.name!r}: {msg}") from None
+
+
+def _pivot_dict(p: gbec.PivotCalibration, path: str, probe: str) -> dict[str, Any]:
+    return {
+        "gbec_version": gbec.__version__,
+        "file": path,
+        "probe": probe,
+        "units": "mm",
+        "method": p.method,
+        "tip_mm": p.tip,
+        "tip_frame": "probe marker frame: p_cam = T_cam_probe @ [tip, 1]",
+        "pivot_mm": p.pivot,
+        "pivot_frame": "tracker frame",
+        "rms_mm": p.rms,
+        "max_mm": p.max,
+        "rotation_spread_deg": p.rotation_spread_deg,
+        "max_rotation_deg": p.max_rotation_deg,
+        "poses": p.num_poses,
+        "dropped_frames": p.num_missing,
+    }
+
+
+def _cmd_pivot(args: argparse.Namespace) -> int:
+    if args.output:
+        if not Path(args.output).parent.is_dir():
+            raise InputError(args.output, "cannot write: its directory does not exist")
+    p = _pivot_from_file(args.file, args.probe, args.format, args.units, args.frames, args.method, args.min_spread)
+    d = _pivot_dict(p, args.file, args.probe)
+    if args.output:
+        atomic_write(args.output, gbec.io.writers.dumps(d) + "\n")
+    if args.json:
+        _print_json(d)
+        return EXIT_OK
+    print(f"pivot calibration of {args.probe!r} in {args.file} ({p.method}): {p.num_poses} poses, "
+          f"{p.num_missing} frames without a pose dropped")
+    print(f"tip (probe frame):    {p.tip[0]:10.4f} {p.tip[1]:10.4f} {p.tip[2]:10.4f} mm")
+    print(f"pivot (tracker frame): {p.pivot[0]:10.4f} {p.pivot[1]:10.4f} {p.pivot[2]:10.4f} mm")
+    print(f"residual RMS {p.rms:.4f} mm, max {p.max:.4f} mm; rotation spread {p.rotation_spread_deg:.1f} deg "
+          f"(largest rotation {p.max_rotation_deg:.1f} deg)")
+    print(f"use: --tip {p.tip[0]:.4f},{p.tip[1]:.4f},{p.tip[2]:.4f}")
+    return EXIT_OK
+
+
+# -- calibrate -------------------------------------------------------------------------------
+
+
+def _cmd_calibrate(args: argparse.Namespace) -> int:
+    from gbec.session import Session, digitization_from_recording
+
+    outputs = args.output or []
+    _check_outputs(outputs)
+    tool = gbec.Tool.from_file(args.tool)
+    if args.session:
+        for opt in ("tracker", "marker", "probe", "tip", "pivot"):
+            if getattr(args, opt) is not None:
+                raise InputError(args.session, f"--{opt} does not go with --session (the session file says it)")
+        session = Session.from_file(args.session, tool)
+        dig, inputs = session.to_digitization(tool, progress=_Progress(args.session))
+        where = args.session
+    else:
+        missing = [o for o in ("tracker", "marker", "probe") if getattr(args, o) is None]
+        if missing:
+            raise InputError(args.tool, f"give --session, or --tracker, --marker and --probe (missing: --{', --'.join(missing)})")
+        if (args.tip is None) == (args.pivot is None):
+            raise InputError(args.tracker, "give the probe tip: --tip X,Y,Z (mm, probe frame) or --pivot PIVOT_FILE")
+        tip = args.tip
+        pivot_info: dict[str, Any] = {}
+        if args.pivot is not None:
+            p = _pivot_from_file(args.pivot, args.probe, args.format, args.units, None, "algebraic", 5.0)
+            tip = p.tip
+            pivot_info = {"pivot_file": args.pivot, "pivot_rms_mm": p.rms, "pivot_poses": p.num_poses}
+        streams = _read(args.tracker, args.format, args.units)
+        dig, inputs = digitization_from_recording(
+            tool, streams, args.marker, args.probe, tip, method=args.method, gap_frames=args.gap_frames,
+            jump_mm=args.jump_mm, min_points=args.min_points, path=args.tracker,
+        )
+        inputs.update(pivot_info)
+        where = args.tracker
+    inputs = {"tool_file": args.tool, **inputs}
+    try:
+        result = gbec.calibrate(
+            tool, grooves=dig.grooves, landmarks=dig.landmarks, method=args.method,
+            samples_per_groove=args.samples_per_groove, orientation=args.orientation,
+        )
+    except (ValueError, GbecError) as e:
+        raise InputError(where, f"calibration failed: {e}") from None
+    _write_outputs(outputs, result.T_eff_marker, result, inputs)
+    if args.json:
+        _print_json(gbec.io.result_to_dict(result, inputs))
+        return EXIT_OK
+    print_calibration(result)
+    dropped = inputs.get("dropped_frames")
+    if dropped is None:
+        dropped = sum(f.get("dropped_frames", 0) for f in inputs.get("features", {}).values())
+    print(f"\nframes without both tools tracked (dropped): {dropped}")
+    for p in outputs:
+        print(f"wrote {p}")
+    return EXIT_OK
+
+
+# -- handeye ---------------------------------------------------------------------------------
+
+
+def _cmd_handeye(args: argparse.Namespace) -> int:
+    outputs = args.output or []
+    _check_outputs(outputs)
+    handeye = getattr(gbec, "handeye", None)
+    if handeye is None:  # pragma: no cover - until the AX=XB solvers land
+        raise GbecError("this gbec build has no hand-eye (AX=XB) solvers")
+    robot = gbec.io.read_tracker(args.robot, format=args.robot_format, units=args.robot_units, progress=_Progress(args.robot))
+    if len(robot) != 1 and args.robot_tool is None:
+        raise InputError(args.robot, f"the robot file holds {len(robot)} streams ({', '.join(robot)}); pick one with --robot-tool")
+    rs = gbec.io.select_tool(robot, args.robot_tool, args.robot) if args.robot_tool else next(iter(robot.values()))
+    ms = gbec.io.select_tool(_read(args.tracker, args.format, args.units), args.marker, args.tracker)
+    frames, ir, im = np.intersect1d(rs.frame[rs.valid], ms.frame[ms.valid], return_indices=True)
+    if len(frames) < 3:
+        raise InputError(
+            args.tracker,
+            f"only {len(frames)} stations have both a robot pose ({args.robot}) and a marker pose with the same frame "
+            f"number; hand-eye calibration needs at least 3",
+        )
+    T_base_eff = rs.poses()[ir]
+    T_cam_marker = ms.poses()[im]
+    kwargs: dict[str, Any] = {"setup": args.setup, "method": args.method}
+    if args.pairs is not None:
+        kwargs["pairs"] = args.pairs
+    if args.refine:
+        kwargs["refine"] = True
+    try:
+        result = handeye(T_base_eff, T_cam_marker, **kwargs)
+    except (ValueError, GbecError) as e:
+        if isinstance(e, InputError):
+            raise
+        raise InputError(args.tracker, f"hand-eye calibration failed: {e}") from None
+    inputs = {
+        "robot_file": args.robot, "tracker_file": args.tracker, "marker": ms.name, "stations": int(len(frames)),
+        "robot_dropped": int(rs.num_missing), "tracker_dropped": int(ms.num_missing), "setup": args.setup,
+    }
+    T = getattr(result, "T_eff_marker", None)
+    if T is None:
+        raise GbecError(f"the hand-eye result has no T_eff_marker for setup {args.setup!r}")
+    _write_outputs(outputs, T, result, inputs)
+    d = gbec.io.result_to_dict(result, inputs)
+    for extra in ("T_base_cam", "T_cam_base", "T_eff_cam", "T_marker_base"):
+        v = getattr(result, extra, None)
+        if v is not None:
+            d[extra] = np.asarray(v).tolist()
+    if args.json:
+        _print_json(d)
+        return EXIT_OK
+    print(f"hand-eye ({d.get('method', args.method)}, {args.setup}) from {len(frames)} stations")
+    print("T_eff_marker (maps marker coordinates to end-effector coordinates, mm):")
+    print(_format_matrix(np.asarray(T)))
+    for k in ("T_base_cam", "T_cam_base"):
+        if k in d:
+            print(f"{k}:")
+            print(_format_matrix(np.asarray(d[k])))
+    for p in outputs:
+        print(f"wrote {p}")
+    return EXIT_OK
+
+
+# -- convert ---------------------------------------------------------------------------------
+
+
+def _cmd_convert(args: argparse.Namespace) -> int:
+    outputs = args.output
+    name = Path(args.input).name.lower()
+    is_transform = name.endswith((".json", ".tfm", ".npy", ".yaml", ".yml", ".itk.txt"))
+    if name.endswith(".txt"):
+        try:
+            with open(args.input, "rb") as f:
+                head = f.read(4096).decode("latin-1")
+        except OSError as e:
+            raise InputError(args.input, f"cannot read: {e.strerror}") from None
+        first = next((ln for ln in head.splitlines() if ln.strip() and not ln.startswith("# ")), "")
+        is_transform = head.startswith(("#Insight", "# T_eff_marker")) or len(first.split()) == 4 and "," not in first
+    if is_transform and args.tool is None:
+        _check_outputs(outputs)
+        T = gbec.io.read_transform(args.input)
+        result = None
+        if name.endswith(".json"):
+            result = json.loads(Path(args.input).read_text(encoding="utf-8"))
+        rendered = []
+        for p in outputs:
+            if gbec.io.writers.output_format(p) == "json" and isinstance(result, dict):
+                rendered.append((p, (json.dumps(result, indent=2) + "\n").encode()))
+            else:
+                rendered.append((p, gbec.io.writers.render_output(p, T, None, {"converted_from": args.input})))
+        for p, data in rendered:
+            atomic_write(p, data)
+        for p in outputs:
+            print(f"wrote {p}")
+        return EXIT_OK
+    # a tracker recording: one tool to a pose table (.csv) or all tools to an NDI Track CSV
+    streams = _read(args.input, args.format, args.units)
+    for p in outputs:
+        if not Path(p).parent.is_dir():
+            raise InputError(p, "cannot write: its directory does not exist")
+        if not p.lower().endswith(".csv"):
+            raise InputError(p, "a tracker recording converts to .csv (a pose table with --tool, else NDI Track CSV)")
+    if args.tool:
+        s = gbec.io.select_tool(streams, args.tool, args.input)
+        for p in outputs:
+            gbec.io.write_pose_table(p, s, units=args.out_units, matrix=args.matrix)
+    else:
+        ref = next(iter(streams.values()))
+        if any(len(s) != len(ref) or not np.array_equal(s.frame, ref.frame) for s in streams.values()):
+            raise InputError(args.input, "the tools do not share frames; convert one at a time with --tool NAME")
+        for p in outputs:
+            gbec.io.write_ndi_track(p, list(streams.values()))
+    for p in outputs:
+        print(f"wrote {p}")
+    return EXIT_OK
+
+
+# -- parser ----------------------------------------------------------------------------------
+
+_EPILOG = """examples:
+  gbec demo
+  gbec info recording.csv
+  gbec pivot pivot.csv --probe stylus
+  gbec calibrate --tool holder.toml --tracker trace.csv --marker holder --probe stylus \\
+                 --tip 0.1,-0.2,151.3 -o result.json -o result.tfm
+  gbec calibrate --tool holder.toml --session session.toml -o result.json
+  gbec handeye --robot robot_poses.csv --tracker stations.csv --marker holder -o handeye.json
+  gbec convert result.json -o result.yaml
+
+Lengths are mm. Transforms are named by direction: T_eff_marker maps marker coordinates to
+end-effector coordinates. Exit codes: 0 ok, 2 bad input (nothing written), 1 internal error."""
+
+
+def _add_reader_options(p: argparse.ArgumentParser) -> None:
+    p.add_argument("--format", choices=gbec.io.FORMATS, help="tracker file format (default: detected from the content)")
+    p.add_argument("--units", choices=("mm", "m"), help="units of the positions in the file (default: mm; m for ros-pose)")
+
+
 def build_parser() -> argparse.ArgumentParser:
     parser = argparse.ArgumentParser(
         prog="gbec",
         description="Geometry-based hand-eye calibration of robot-mounted tools (lengths in mm).",
         formatter_class=argparse.RawDescriptionHelpFormatter,
-        epilog="examples:\n  gbec demo\n  gbec demo --method combined",
+        epilog=_EPILOG,
     )
     parser.add_argument("--version", action="version", version=f"gbec {gbec.__version__}")
     sub = parser.add_subparsers(dest="command", metavar="COMMAND")
     sub.required = True
+    raw = argparse.RawDescriptionHelpFormatter
 
     demo = sub.add_parser("demo", help="calibrate the bundled example digitization and print the result")
     demo.add_argument("--method", choices=gbec.calibration.METHODS, default="grooves")
     demo.add_argument("--samples-per-groove", type=int, default=10, metavar="N")
     demo.set_defaults(func=_cmd_demo)
+
+    info = sub.add_parser(
+        "info", help="list the tools in a tracker file: frames, missing %%, rate", formatter_class=raw,
+        description="Read a tracker or pose file and summarise each tool.",
+        epilog="examples:\n  gbec info recording.csv\n  gbec info trace.seq.mha --json",
+    )
+    info.add_argument("file", metavar="FILE")
+    _add_reader_options(info)
+    info.add_argument("--json", action="store_true", help="print JSON for scripts")
+    info.set_defaults(func=_cmd_info)
+
+    piv = sub.add_parser(
+        "pivot", help="probe tip offset from a pivot recording", formatter_class=raw,
+        description="Pivot calibration: least squares [R_i | -I][tip; pivot] = -t_i over the probe's poses "
+                    "(or a sphere fit). Frames without a probe pose are dropped and counted.",
+        epilog="examples:\n  gbec pivot pivot.csv --probe stylus\n  gbec pivot pivot.csv --probe 0x02 --frames 100:900 -o tip.json",
+    )
+    piv.add_argument("file", metavar="FILE")
+    piv.add_argument("--probe", required=True, metavar="NAME", help="probe tool name (or port-label substring)")
+    piv.add_argument("--method", choices=gbec.pivot.PIVOT_METHODS, default="algebraic")
+    piv.add_argument("--frames", type=_frames, metavar="FIRST:LAST", help="use only these frames (inclusive)")
+    piv.add_argument("--min-spread", type=float, default=5.0, metavar="DEG",
+                     help="least rotation spread accepted, degrees (default 5)")
+    _add_reader_options(piv)
+    piv.add_argument("-o", "--output", metavar="OUT.json", help="write the result as JSON")
+    piv.add_argument("--json", action="store_true", help="print JSON for scripts")
+    piv.set_defaults(func=_cmd_pivot)
+
+    cal = sub.add_parser(
+        "calibrate", help="GBEC calibration of T_eff_marker from probe tracings", formatter_class=raw,
+        description="Digitize the tool's grooves (and landmarks) with a tracked probe and register them to the "
+                    "tool file's CAD. Either one continuous recording (--tracker; grooves traced in the order the "
+                    "tool file lists them, the probe lifted out of view in between) or a session file naming the "
+                    "file and frames of every feature.",
+        epilog="examples:\n"
+               "  gbec calibrate --tool holder.toml --tracker trace.csv --marker holder --probe stylus \\\n"
+               "                 --tip 0,0,150 -o result.json\n"
+               "  gbec calibrate --tool holder.toml --session session.toml -o result.json -o result.tfm\n\n"
+               "outputs by suffix: .json (full result), .txt (4x4), .tfm (3D Slicer/ITK), .yaml (ROS), .npy",
+    )
+    cal.add_argument("--tool", required=True, metavar="TOOL.toml", help="tool file (TOML or JSON)")
+    cal.add_argument("--session", metavar="SESSION.toml", help="session file (which recordings hold which feature)")
+    cal.add_argument("--tracker", metavar="FILE", help="one continuous tracker recording")
+    cal.add_argument("--marker", metavar="NAME", help="tool marker's name in the recording")
+    cal.add_argument("--probe", metavar="NAME", help="probe's name in the recording")
+    cal.add_argument("--tip", type=_tip, metavar="X,Y,Z", help="probe tip in the probe frame, mm")
+    cal.add_argument("--pivot", metavar="PIVOT_FILE", help="pivot recording of the probe (instead of --tip)")
+    cal.add_argument("--method", choices=gbec.calibration.METHODS, default="grooves")
+    cal.add_argument("--samples-per-groove", type=int, default=10, metavar="N")
+    cal.add_argument("--orientation", choices=gbec.calibration.ORIENTATIONS, default="digitization-order")
+    cal.add_argument("--gap-frames", type=int, default=5, metavar="K",
+                     help="a new trace starts after the probe is lost for K frames (default 5)")
+    cal.add_argument("--jump-mm", type=float, default=10.0, metavar="D",
+                     help="... or when the tip jumps more than D mm between frames (default 10)")
+    cal.add_argument("--min-points", type=int, default=5, metavar="N", help="shorter pieces are ignored (default 5)")
+    _add_reader_options(cal)
+    cal.add_argument("-o", "--output", action="append", metavar="OUT", help="output file (repeatable)")
+    cal.add_argument("--json", action="store_true", help="print the JSON result for scripts")
+    cal.set_defaults(func=_cmd_calibrate)
+
+    he = sub.add_parser(
+        "handeye", help="AX=XB hand-eye calibration from robot poses and tracker poses", formatter_class=raw,
+        description="Pair robot poses T_base_eff (a pose table) with marker poses T_cam_marker (a tracker file) "
+                    "by frame number and solve for T_eff_marker.",
+        epilog="examples:\n  gbec handeye --robot robot.csv --tracker stations.csv --marker holder -o handeye.json\n"
+               "\nThe robot file is a pose table: a header naming frame,x,y,z,qw,qx,qy,qz (or m00..m23);\n"
+               "its frame column (default: row index) matches the tracker's frame numbers.",
+    )
+    he.add_argument("--robot", required=True, metavar="ROBOT.csv", help="robot flange poses T_base_eff")
+    he.add_argument("--robot-format", choices=gbec.io.FORMATS, default=None)
+    he.add_argument("--robot-units", choices=("mm", "m"), default=None)
+    he.add_argument("--robot-tool", metavar="NAME", help="stream of the robot file, if it holds several")
+    he.add_argument("--tracker", required=True, metavar="FILE")
+    he.add_argument("--marker", required=True, metavar="NAME")
+    he.add_argument("--setup", default="eye-in-hand", help="setup (see gbec.handeye; default eye-in-hand)")
+    he.add_argument("--method", default="park1994", help="AX=XB method (see gbec.handeye; default park1994)")
+    he.add_argument("--pairs", default=None, help="which pose pairs to use (see gbec.handeye)")
+    he.add_argument("--refine", action="store_true", help="refine by nonlinear least squares")
+    _add_reader_options(he)
+    he.add_argument("-o", "--output", action="append", metavar="OUT", help="output file (repeatable)")
+    he.add_argument("--json", action="store_true")
+    he.set_defaults(func=_cmd_handeye)
+
+    conv = sub.add_parser(
+        "convert", help="convert a result/transform file, or a tracker file to CSV", formatter_class=raw,
+        description="A result or transform (.json, .txt, .tfm, .yaml, .npy) to other formats; or a tracker "
+                    "recording to a pose table (--tool NAME) or an NDI Track CSV (all tools).",
+        epilog="examples:\n  gbec convert result.json -o result.tfm -o result.yaml\n"
+               "  gbec convert trace.seq.mha --tool ProbeToTracker -o probe.csv",
+    )
+    conv.add_argument("input", metavar="INPUT")
+    conv.add_argument("-o", "--output", action="append", required=True, metavar="OUT")
+    conv.add_argument("--tool", metavar="NAME", help="tracker input: write this tool as a pose table")
+    conv.add_argument("--out-units", choices=("mm", "m"), default="mm", help="pose table units (default mm)")
+    conv.add_argument("--matrix", action="store_true", help="pose table with the 16 matrix entries")
+    _add_reader_options(conv)
+    conv.set_defaults(func=_cmd_convert)
     return parser
 
 
 def main(argv: Sequence[str] | None = None) -> int:
     parser = build_parser()
     args = parser.parse_args(argv)
-    try:
-        return int(args.func(args))
-    except (ValueError, GbecError, OSError) as e:  # user error: one line, no traceback
-        print(f"gbec {args.command}: error: {e}", file=sys.stderr)
-        return EXIT_INPUT
+    with warnings.catch_warnings(record=True) as caught:
+        warnings.simplefilter("always", gbec.io.GbecWarning)
+        try:
+            code = int(args.func(args))
+        except (ValueError, GbecError, OSError) as e:  # user error: one line, no traceback
+            _flush_warnings(args.command, caught)
+            msg = str(e).replace("\n", " ")
+            if isinstance(e, OSError) and getattr(e, "filename", None) and e.strerror:
+                msg = f"{e.filename}: {e.strerror}"
+            print(f"gbec {args.command}: error: {msg}", file=sys.stderr)
+            return EXIT_INPUT
+        except Exception:  # an internal error: exit 1 with the traceback
+            _flush_warnings(args.command, caught)
+            traceback.print_exc()
+            return EXIT_INTERNAL
+    _flush_warnings(args.command, caught)
+    return code
+
+
+def _flush_warnings(command: str, caught: list) -> None:
+    for w in caught:
+        print(f"gbec {command}: warning: {w.message}", file=sys.stderr)
+    caught.clear()
 
 
 if __name__ == "__main__":

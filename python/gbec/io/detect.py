@@ -1,0 +1,72 @@
+"""Telling a tracker file's format from its content."""
+
+from __future__ import annotations
+
+import csv
+import os
+from pathlib import Path
+
+from gbec.errors import InputError
+
+__all__ = ["FORMATS", "detect_format"]
+
+#: Format names accepted by :func:`gbec.io.read_tracker` and ``--format``.
+FORMATS = ("ndi-track", "ndi-capi", "plus", "ros-pose", "pose-table")
+
+#: Units each format is read in when none are given.
+DEFAULT_UNITS = {"ndi-track": "mm", "ndi-capi": "mm", "plus": "mm", "ros-pose": "m", "pose-table": None}
+
+
+def _number(s: str) -> bool:
+    try:
+        float(s)
+    except ValueError:
+        return False
+    return True
+
+
+def detect_format(path: str | os.PathLike, head: bytes | None = None) -> str:
+    """The format of a tracker file, one of :data:`FORMATS`, from its first few kilobytes.
+
+    Raises
+    ------
+    gbec.InputError
+        Unreadable, empty or unrecognised file (the message lists the known formats).
+    """
+    if head is None:
+        try:
+            with open(path, "rb") as f:
+                head = f.read(8192)
+        except IsADirectoryError:
+            raise InputError(path, "cannot read tracker file: it is a directory") from None
+        except OSError as e:
+            raise InputError(path, f"cannot read tracker file: {e.strerror}") from None
+    if not head.strip():
+        raise InputError(path, "the tracker file is empty")
+    if head.lstrip().startswith(b"ObjectType") or b"Seq_Frame" in head:
+        return "plus"
+    text = head.decode("latin-1")
+    lines = [ln for ln in text.splitlines() if ln.strip() and not ln.lstrip().startswith("#")]
+    if not lines:
+        raise InputError(path, "the tracker file holds only comments")
+    first = [f.strip() for f in next(csv.reader([lines[0]]))]
+    low = [f.lower() for f in first]
+    if low[0] == "tools" and len(low) > 1 and low[1].startswith("port"):
+        return "ndi-track"
+    if low[:2] == ["frame#", "toolhandle"]:
+        return "ndi-capi"
+    if low[:8] == ["label", "x", "y", "z", "qx", "qy", "qz", "qw"]:
+        return "ros-pose"
+    if len(first) == 8 and not _number(first[0]) and all(_number(f) for f in first[1:]):
+        return "ros-pose"
+    names = set(low)
+    if {"x", "y", "z", "qw", "qx", "qy", "qz"} <= names or {"x_mm", "qw"} <= names or {"x_m", "qw"} <= names or "m00" in names or "t00" in names:
+        return "pose-table"
+    suffix = "".join(Path(path).suffixes[-2:]).lower()
+    hint = " (a .mha without Seq_Frame fields holds no tracking data)" if suffix.endswith(".mha") else ""
+    raise InputError(
+        path,
+        f"cannot tell the tracker format from the first line {lines[0][:80]!r}{hint}; "
+        f"known formats: {', '.join(FORMATS)} (pass format=... / --format)",
+        1,
+    )

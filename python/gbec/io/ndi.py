@@ -1,0 +1,282 @@
+"""NDI tracker exports: NDI Track CSV (current and old layouts) and the Combined API sample CSV.
+
+NDI Track CSV
+-------------
+One header row, then one row per frame::
+
+    Tools,Port 0x01: <name>  s/n:<serial>,Frame,Time [sec],Face,State,Q0,Qx,Qy,Qz,Tx,Ty,Tz,Error,Markers,State,Tx,Ty,Tz,...
+
+The block from ``Port ...`` to the last marker's ``Tz`` repeats for every tool; each data row
+starts with the tool count. ``Q0`` is the quaternion's scalar part, ``Tx..Tz`` are mm, ``Error``
+is the RMS marker fit error (mm). A tool that is not tracked has a State such as ``Missing``,
+``Too Few Markers`` or ``Partially Out of Volume`` and its transform fields set to NDI's
+BAD_FLOAT ``-3.697314E28``. Older exports lack ``Time [sec]`` and label tools ``Port 1``.
+
+Combined API sample CSV
+-----------------------
+One row per tool per frame::
+
+    Frame#,ToolHandle,Face,TransformStatus,q0,qx,qy,qz,tx,ty,tz,error,#markers,...
+
+a missing transform written as ``Missing`` with empty fields.
+"""
+
+from __future__ import annotations
+
+import io as _io
+import os
+import re
+from collections.abc import Collection, Sequence
+
+import numpy as np
+
+from gbec._atomic import atomic_write
+from gbec.errors import InputError
+from gbec.io._text import csv_rows, int_column, numeric_columns, read_text
+from gbec.io.pose_stream import (
+    BAD_FLOAT,
+    UNIT_SCALE,
+    PoseStream,
+    ProgressFn,
+    matrix_to_quaternion,
+    poses_from_quaternions,
+)
+
+__all__ = ["read_ndi_capi", "read_ndi_track", "write_ndi_track"]
+
+NDI_OK_STATES = ("OK",)
+CAPI_OK_STATES = ("Enabled", "OK", "Valid")
+_POSE_COLS = ["Q0", "Qx", "Qy", "Qz", "Tx", "Ty", "Tz"]
+_LABEL = re.compile(r"^(Port\s*[^:]*?)\s*:\s*(.*?)\s*(?:s/n\s*:\s*(\S*))?\s*$", re.IGNORECASE)
+
+
+def _parse_label(label: str) -> tuple[str, str, str]:
+    """'Port 0x01: probe  s/n:123' → ('Port 0x01', 'probe', '123'); 'Port 1' → ('Port 1', 'Port 1', '')."""
+    m = _LABEL.match(label)
+    if not m:
+        return label, label, ""
+    port, name, serial = m.group(1), m.group(2), m.group(3) or ""
+    return port, (name or port), serial
+
+
+def _ndi_header(header: list[str], path: str, line: int) -> list[dict]:
+    if not header or header[0].lower() != "tools":
+        raise InputError(path, f"an NDI Track CSV starts with 'Tools', got {header[0] if header else ''!r}", line)
+    starts = [i for i, f in enumerate(header) if f.lower().startswith("port")]
+    if not starts or starts[0] != 1:
+        raise InputError(path, "NDI Track header: expected 'Port ...' as the second column", line)
+    blocks = []
+    for b, s in enumerate(starts):
+        end = starts[b + 1] if b + 1 < len(starts) else len(header)
+        cols = [f.lower() for f in header[s:end]]
+        has_time = len(cols) > 2 and cols[2].startswith("time")
+        expected = ["frame"] + (["time [sec]"] if has_time else []) + ["face", "state"]
+        expected += [c.lower() for c in _POSE_COLS] + ["error", "markers"]
+        got = cols[1 : 1 + len(expected)]
+        if got != expected:
+            raise InputError(
+                path,
+                f"NDI Track header: tool block {header[s]!r} should continue with "
+                f"{','.join(e.title() if e != 'time [sec]' else 'Time [sec]' for e in expected)}, got {','.join(header[s + 1 : s + 1 + len(expected)])}",
+                line,
+            )
+        rest = cols[1 + len(expected) :]
+        if len(rest) % 4 != 0 or any(rest[k : k + 4] != ["state", "tx", "ty", "tz"] for k in range(0, len(rest), 4)):
+            raise InputError(
+                path, f"NDI Track header: the marker columns of {header[s]!r} must repeat State,Tx,Ty,Tz", line
+            )
+        o = s + 1
+        blk = {"label": header[s], "start": s, "frame": o}
+        o += 1
+        blk["time"] = o if has_time else None
+        o += 1 if has_time else 0
+        blk["state"] = o + 1
+        blk["pose"] = list(range(o + 2, o + 9))
+        blk["error"] = o + 9
+        blocks.append(blk)
+    return blocks
+
+
+def read_ndi_track(
+    path: str | os.PathLike,
+    units: str = "mm",
+    accept_states: Collection[str] = NDI_OK_STATES,
+    progress: ProgressFn | None = None,
+    text: str | None = None,
+) -> dict[str, PoseStream]:
+    """Read an NDI Track CSV export (either layout).
+
+    Parameters
+    ----------
+    path : path-like
+    units : {"mm", "m"}
+        Units of ``Tx..Tz`` and ``Error`` in the file (NDI Track writes mm).
+    accept_states : collection of str
+        States whose frames hold a usable pose (default ``("OK",)``; case-insensitive). A frame in
+        any other state, or with BAD_FLOAT fields, is kept as missing with its state.
+
+    Returns
+    -------
+    dict of str to PoseStream
+        Keyed by tool name (the text between ``Port ...:`` and ``s/n:``, or ``Port 1`` in old files).
+    """
+    spath = str(path)
+    text = read_text(path) if text is None else text
+    rows, lines = csv_rows(text, progress)
+    if not rows:
+        raise InputError(spath, "the tracker file is empty")
+    header, hline = rows[0], lines[0]
+    blocks = _ndi_header(header, spath, hline)
+    rows, lines = rows[1:], lines[1:]
+    if not rows:
+        raise InputError(spath, "the NDI Track file has a header but no frames")
+    ncol = len(header)
+    lens = np.fromiter((len(r) for r in rows), dtype=np.int64, count=len(rows))
+    bad = np.flatnonzero(lens != ncol)
+    if len(bad):
+        i = bad[0]
+        raise InputError(spath, f"expected {ncol} columns (as in the header), got {lens[i]}", lines[i])
+    cells = np.array(rows, dtype=object)
+    line_arr = np.asarray(lines)
+    counts = int_column(cells[:, 0], "Tools", line_arr, spath)
+    wrong = np.flatnonzero(counts != len(blocks))
+    if len(wrong):
+        i = wrong[0]
+        raise InputError(spath, f"the row says {counts[i]} tools, the header has {len(blocks)}", lines[i])
+    accept = {s.lower() for s in accept_states}
+    scale = UNIT_SCALE[units]
+    out: dict[str, PoseStream] = {}
+    names = [_parse_label(b["label"]) for b in blocks]
+    plain = [n for _, n, _ in names]
+    for blk, (port, name, serial) in zip(blocks, names):
+        key = name if plain.count(name) == 1 else blk["label"]
+        frame = int_column(cells[:, blk["frame"]], "Frame", line_arr, spath)
+        time = None
+        if blk["time"] is not None:
+            time = numeric_columns(cells[:, [blk["time"]]], ["Time [sec]"], line_arr, spath)[:, 0]
+        status = cells[:, blk["state"]].astype(str)
+        ok = np.isin(np.char.lower(status), list(accept))
+        vals = np.full((len(rows), 8), np.nan)
+        if np.any(ok):
+            vals[ok] = numeric_columns(
+                cells[ok][:, blk["pose"] + [blk["error"]]], _POSE_COLS + ["Error"], line_arr[ok], spath, allow_bad_float=True
+            )
+        valid = ok & np.all(np.isfinite(vals[:, :7]), axis=1)
+        T = np.full((len(rows), 4, 4), np.nan)
+        if np.any(valid):
+            T[valid] = poses_from_quaternions(vals[valid, :4], vals[valid, 4:7] * scale, line_arr[valid], spath)
+        error = np.where(valid, vals[:, 7] * scale, np.nan)
+        out[key] = PoseStream(
+            name=key, frame=frame, time=time, T=T, valid=valid, status=status, error=error,
+            label=blk["label"], source=spath, format="ndi-track", units=units,
+            meta={"port": port, "serial": serial, "layout": "current" if time is not None else "old"},
+        )
+    return out
+
+
+def read_ndi_capi(
+    path: str | os.PathLike,
+    units: str = "mm",
+    accept_states: Collection[str] = CAPI_OK_STATES,
+    progress: ProgressFn | None = None,
+    text: str | None = None,
+) -> dict[str, PoseStream]:
+    """Read a CSV written by NDI's Combined API sample (one row per tool per frame).
+
+    Returns a stream per ``ToolHandle``, keyed by the handle as written (e.g. ``"0A"``).
+    Frames whose TransformStatus is not in ``accept_states`` (default Enabled/OK/Valid) are
+    missing; their fields may be empty.
+    """
+    spath = str(path)
+    text = read_text(path) if text is None else text
+    rows, lines = csv_rows(text, progress)
+    header = [h.lower() for h in rows[0]]
+    expected = ["frame#", "toolhandle", "face", "transformstatus", "q0", "qx", "qy", "qz", "tx", "ty", "tz", "error", "#markers"]
+    if header[: len(expected)] != expected:
+        raise InputError(spath, f"expected the Combined API header {','.join(expected)},..., got {','.join(rows[0][:13])}", lines[0])
+    rows, lines = rows[1:], lines[1:]
+    if not rows:
+        raise InputError(spath, "the Combined API file has a header but no frames")
+    accept = {s.lower() for s in accept_states}
+    by_tool: dict[str, list[int]] = {}
+    for i, r in enumerate(rows):
+        if len(r) < 4:
+            raise InputError(spath, f"expected at least 4 columns (Frame#,ToolHandle,Face,TransformStatus), got {len(r)}", lines[i])
+        if r[3].lower() in accept and len(r) < 12:
+            raise InputError(spath, f"a {r[3]} transform needs 12 columns (through error), got {len(r)}", lines[i])
+        by_tool.setdefault(r[1], []).append(i)
+    scale = UNIT_SCALE[units]
+    out: dict[str, PoseStream] = {}
+    for handle, idx in by_tool.items():
+        sub = [rows[i] for i in idx]
+        lno = np.asarray([lines[i] for i in idx])
+        frame = int_column(np.array([r[0] for r in sub], dtype=object), "Frame#", lno, spath)
+        status = np.array([r[3] for r in sub], dtype=str)
+        ok = np.isin(np.char.lower(status), list(accept))
+        vals = np.full((len(sub), 8), np.nan)
+        if np.any(ok):
+            cells = np.array([sub[k][4:12] for k in np.flatnonzero(ok)], dtype=object)
+            vals[ok] = numeric_columns(
+                cells, ["q0", "qx", "qy", "qz", "tx", "ty", "tz", "error"], lno[ok], spath, allow_bad_float=True
+            )
+        valid = ok & np.all(np.isfinite(vals[:, :7]), axis=1)
+        T = np.full((len(sub), 4, 4), np.nan)
+        if np.any(valid):
+            T[valid] = poses_from_quaternions(vals[valid, :4], vals[valid, 4:7] * scale, lno[valid], spath)
+        out[handle] = PoseStream(
+            name=handle, frame=frame, time=None, T=T, valid=valid, status=status,
+            error=np.where(valid, vals[:, 7] * scale, np.nan), label=f"ToolHandle {handle}",
+            source=spath, format="ndi-capi", units=units,
+        )
+    return out
+
+
+def write_ndi_track(
+    path: str | os.PathLike,
+    streams: Sequence[PoseStream],
+    old_layout: bool = False,
+) -> None:
+    """Write streams of one recording (same frames) as an NDI Track CSV, mm (atomically).
+
+    Valid frames get State ``OK``; missing frames their status (``Missing`` when it says OK) and
+    BAD_FLOAT transform fields with Error 0, as NDI Track writes them. ``old_layout`` writes the
+    older layout (no ``Time [sec]``, tools labelled ``Port 1``). Quaternions get 8 decimals and
+    positions 5 (more than NDI Track prints, so that simulated data keeps its precision). No
+    per-marker columns are written (gbec reads only the tool transforms).
+    """
+    if not streams:
+        raise ValueError("write_ndi_track: no streams")
+    n = len(streams[0])
+    for s in streams:
+        if len(s) != n or not np.array_equal(s.frame, streams[0].frame):
+            raise ValueError("write_ndi_track: every stream must have the same frames")
+    head = ["Tools"]
+    for k, s in enumerate(streams):
+        label = f"Port {k + 1}" if old_layout else f"Port 0x{k + 1:02X}: {s.name}  s/n:{s.meta.get('serial', '') or f'{k + 1:08d}'}"
+        head += [label, "Frame"] + ([] if old_layout else ["Time [sec]"]) + ["Face", "State"] + _POSE_COLS + ["Error", "Markers"]
+    buf = _io.StringIO()
+    buf.write(",".join(head) + "\n")
+    bad = f"{BAD_FLOAT:.6E}"
+    quats = []
+    for s in streams:
+        q = np.zeros((n, 4))
+        for i in np.flatnonzero(s.valid):
+            q[i] = matrix_to_quaternion(s.T[i, :3, :3])
+        quats.append(q)
+    for i in range(n):
+        fields = [str(len(streams))]
+        for k, s in enumerate(streams):
+            fields += [f"0x{k + 1:02X}" if not old_layout else str(k + 1), str(int(s.frame[i]))]
+            if not old_layout:
+                t = s.time[i] if s.time is not None else i / 60.0
+                fields.append(f"{t:.4f}")
+            fields.append("1")
+            if s.valid[i]:
+                q, t = quats[k][i], s.T[i, :3, 3]
+                err = s.error[i] if np.isfinite(s.error[i]) else 0.0
+                fields += ["OK"] + [f"{v:.8f}" for v in q] + [f"{v:.5f}" for v in t] + [f"{err:.4f}", "0"]
+            else:
+                st = str(s.status[i]) if str(s.status[i]).upper() != "OK" else "Missing"
+                fields += [st] + [bad] * 7 + ["0.0000", "0"]
+        buf.write(",".join(fields) + "\n")
+    atomic_write(path, buf.getvalue())

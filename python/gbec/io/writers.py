@@ -1,0 +1,368 @@
+"""Writers of calibration results; every one writes a temp file and renames (atomic_write).
+
+Formats, chosen by the output file's suffix:
+
+``.json``  the full result: ``"T_eff_marker"`` as a 4x4 list of rows, its direction in words,
+           units, method, residuals, line errors, input summary, gbec version, and any extra
+           statistics the result carries (covariance, standard deviations, outliers, ...).
+``.txt``   the 4x4 matrix as plain text (``numpy.loadtxt`` reads it; ``#`` comment header), mm.
+``.tfm``   a 3D Slicer / ITK transform file (``#Insight Transform File V1.0``), see below.
+``.yaml``  ROS-style: ``x, y, z`` in metres and the quaternion ``rx, ry, rz, rw``.
+``.npy``   the 4x4 float64 matrix (``numpy.load``), mm.
+
+3D Slicer / ITK conventions
+---------------------------
+ITK transform files hold the *resampling* transform, which maps points from the fixed (parent)
+space to the moving (child) space, in LPS coordinates. 3D Slicer works in RAS and shows a
+transform node's "to parent" matrix. So for ``T_eff_marker`` (child = marker, parent =
+end-effector) the file holds ``C · T_eff_marker⁻¹ · C`` with ``C = diag(-1, -1, 1)``; loading it
+into Slicer gives a transform node whose matrix (Transforms module, "to parent") is exactly
+``T_eff_marker`` with the frames' coordinates read as Slicer RAS millimetres. A model in marker
+coordinates placed under that node appears in end-effector coordinates. In ITK/SimpleITK terms
+the file's transform maps an end-effector point (in LPS) to the marker point (in LPS).
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import io as _io
+import json
+import math
+import os
+import re
+from collections.abc import Mapping
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from gbec._atomic import atomic_write
+from gbec.errors import InputError
+from gbec.io.pose_stream import matrix_to_quaternion, nearest_rotation
+
+__all__ = [
+    "OUTPUT_FORMATS",
+    "DIRECTION",
+    "output_format",
+    "read_transform",
+    "render_output",
+    "result_to_dict",
+    "write_itk",
+    "write_json",
+    "write_npy",
+    "write_output",
+    "write_ros_yaml",
+    "write_txt",
+]
+
+OUTPUT_FORMATS = {".json": "json", ".txt": "txt", ".tfm": "itk", ".yaml": "yaml", ".yml": "yaml", ".npy": "npy"}
+DIRECTION = "T_eff_marker maps marker coordinates to end-effector coordinates (p_eff = T_eff_marker @ p_marker)"
+EXTRA_ATTRIBUTES = ("covariance", "std_rotation_deg", "std_translation_mm", "outliers", "observability")
+_LPS = np.diag([-1.0, -1.0, 1.0, 1.0])
+
+
+def output_format(path: str | os.PathLike) -> str:
+    """The writer a path selects by its suffix (``.itk.txt`` also means ITK)."""
+    name = Path(path).name.lower()
+    if name.endswith(".itk.txt"):
+        return "itk"
+    suffix = Path(path).suffix.lower()
+    if suffix not in OUTPUT_FORMATS:
+        raise InputError(path, f"unknown output suffix {suffix or '(none)'!r}; use one of: {', '.join(OUTPUT_FORMATS)}")
+    return OUTPUT_FORMATS[suffix]
+
+
+def _rigid(T: Any, what: str = "T_eff_marker") -> np.ndarray:
+    T = np.asarray(T, dtype=float)
+    if T.shape != (4, 4):
+        raise ValueError(f"{what} must have shape (4, 4), got {T.shape}")
+    if not np.all(np.isfinite(T)):
+        raise ValueError(f"{what} contains non-finite values")
+    R = T[:3, :3]
+    if np.abs(R.T @ R - np.eye(3)).max() > 1e-6 or np.linalg.det(R) < 0 or np.abs(T[3] - [0, 0, 0, 1]).max() > 1e-9:
+        raise ValueError(f"{what} is not a rigid transform (rotation orthonormal with det +1, bottom row 0 0 0 1)")
+    return T
+
+
+def _jsonable(v: Any) -> Any:
+    if isinstance(v, np.ndarray):
+        return _jsonable(v.tolist())
+    if isinstance(v, (np.floating, float)):
+        f = float(v)
+        return f if math.isfinite(f) else None
+    if isinstance(v, (np.integer,)):
+        return int(v)
+    if isinstance(v, (np.bool_, bool)):
+        return bool(v)
+    if isinstance(v, (int, str)) or v is None:
+        return v
+    if isinstance(v, Mapping):
+        return {str(k): _jsonable(x) for k, x in v.items()}
+    if isinstance(v, (list, tuple, set)):
+        return [_jsonable(x) for x in v]
+    if dataclasses.is_dataclass(v) and not isinstance(v, type):
+        return _jsonable(dataclasses.asdict(v))
+    return str(v)
+
+
+def result_to_dict(result: Any, inputs: Mapping[str, Any] | None = None, T_eff_marker: Any = None) -> dict[str, Any]:
+    """The JSON structure of a calibration result (a :class:`gbec.CalibrationResult`, or any
+    object with ``T_eff_marker``, or a bare (4, 4) array).
+
+    ``inputs`` is a summary of what went in (files, tools, frame counts...). Extra statistics
+    the result carries (``covariance``, ``std_rotation_deg``, ``std_translation_mm``,
+    ``outliers``, ``observability``) are included when present.
+    """
+    from gbec import __version__
+
+    if T_eff_marker is None:
+        T_eff_marker = result if isinstance(result, (np.ndarray, list)) else getattr(result, "T_eff_marker")
+    T = _rigid(T_eff_marker)
+    d: dict[str, Any] = {
+        "gbec_version": __version__,
+        "T_eff_marker": T.tolist(),
+        "direction": DIRECTION,
+        "units": "mm",
+    }
+    if not isinstance(result, (np.ndarray, list)) and result is not None:
+        for key, attr in (("method", "method"), ("fre_mm", "fre"), ("num_pairs", "num_pairs")):
+            if hasattr(result, attr):
+                d[key] = _jsonable(getattr(result, attr))
+        residuals = {}
+        if getattr(result, "groove_residuals", None):
+            residuals["grooves_mm"] = _jsonable(result.groove_residuals)
+        if getattr(result, "landmark_residuals", None):
+            residuals["landmarks_mm"] = _jsonable(result.landmark_residuals)
+        if residuals:
+            d["residuals"] = residuals
+        if getattr(result, "line_errors", None):
+            d["line_errors_mm"] = _jsonable(result.line_errors)
+        for key in ("fle_before", "fle_after"):
+            if getattr(result, key, None) is not None:
+                d[f"{key}_mm"] = _jsonable(getattr(result, key))
+        grooves = getattr(result, "grooves", None)
+        if grooves:
+            d["grooves"] = [
+                {
+                    "name": g.name,
+                    "num_points": int(g.num_points),
+                    "line_rms_mm": float(g.line.rms),
+                    "line_max_mm": float(g.line.max),
+                    "line_length_mm": float(g.line.length),
+                    "reversed": bool(g.reversed),
+                    "residual_mm": float(g.residual),
+                    "fle_before_mm": float(g.fle_before),
+                    "fle_after_mm": float(g.fle_after),
+                }
+                for g in grooves
+            ]
+        for attr in EXTRA_ATTRIBUTES:
+            v = getattr(result, attr, None)
+            if v is not None:
+                d[attr] = _jsonable(v)
+    if inputs:
+        d["inputs"] = _jsonable(inputs)
+    return d
+
+
+def dumps(d: Any) -> str:
+    """JSON text with 2-space indents and every list of numbers (a matrix row) on one line."""
+    text = json.dumps(_jsonable(d), indent=2)
+    return re.sub(r"\[\s+([-+0-9.eE,\s]+?|null)\s+\]", lambda m: "[" + ", ".join(v.strip() for v in m.group(1).split(",")) + "]", text)
+
+
+def _render_json(T: np.ndarray, result: Any, inputs: Mapping[str, Any] | None) -> bytes:
+    return (dumps(result_to_dict(result if result is not None else T, inputs, T)) + "\n").encode()
+
+
+def _render_txt(T: np.ndarray) -> bytes:
+    lines = ["# " + DIRECTION + "; millimetres", "# gbec: rows of the 4x4 homogeneous matrix"]
+    lines += [" ".join(f"{v: .17g}" for v in row) for row in T]
+    return ("\n".join(lines) + "\n").encode()
+
+
+def _render_itk(T: np.ndarray) -> bytes:
+    M = _LPS @ np.linalg.inv(T) @ _LPS
+    M[:3, :3] = nearest_rotation(M[:3, :3])
+    params = list(M[:3, :3].reshape(-1)) + list(M[:3, 3])
+    lines = [
+        "#Insight Transform File V1.0",
+        "#Transform 0",
+        "Transform: AffineTransform_double_3_3",
+        "Parameters: " + " ".join(repr(float(v)) for v in params),
+        "FixedParameters: 0 0 0",
+    ]
+    return ("\n".join(lines) + "\n").encode()
+
+
+def _render_yaml(T: np.ndarray) -> bytes:
+    q = matrix_to_quaternion(T[:3, :3])
+    t = T[:3, 3] / 1000.0
+    lines = [
+        "# gbec result: T_eff_marker, the pose of the marker frame in the end-effector frame;",
+        "# it maps marker coordinates to end-effector coordinates. ROS tf convention: a static",
+        "# transform from parent_frame (frame_id) to child_frame (child_frame_id).",
+        "# Translation x, y, z in metres; rotation as the unit quaternion rx, ry, rz, rw.",
+        "parent_frame: end_effector",
+        "child_frame: marker",
+        "units: m",
+        "transform:",
+        f"  x: {float(t[0])!r}",
+        f"  y: {float(t[1])!r}",
+        f"  z: {float(t[2])!r}",
+        f"  rx: {float(q[1])!r}",
+        f"  ry: {float(q[2])!r}",
+        f"  rz: {float(q[3])!r}",
+        f"  rw: {float(q[0])!r}",
+    ]
+    return ("\n".join(lines) + "\n").encode()
+
+
+def _render_npy(T: np.ndarray) -> bytes:
+    buf = _io.BytesIO()
+    np.save(buf, np.ascontiguousarray(T, dtype=np.float64), allow_pickle=False)
+    return buf.getvalue()
+
+
+def render_output(path: str | os.PathLike, T_eff_marker: Any, result: Any = None, inputs: Mapping[str, Any] | None = None) -> bytes:
+    """The bytes :func:`write_output` would write to ``path`` (format by suffix)."""
+    fmt = output_format(path)
+    T = _rigid(T_eff_marker)
+    if fmt == "json":
+        return _render_json(T, result, inputs)
+    return {"txt": _render_txt, "itk": _render_itk, "yaml": _render_yaml, "npy": _render_npy}[fmt](T)
+
+
+def write_output(path: str | os.PathLike, T_eff_marker: Any, result: Any = None, inputs: Mapping[str, Any] | None = None) -> None:
+    """Write ``T_eff_marker`` (and, for JSON, the whole result) in the format the suffix selects."""
+    atomic_write(path, render_output(path, T_eff_marker, result, inputs))
+
+
+def write_json(path: str | os.PathLike, result: Any, inputs: Mapping[str, Any] | None = None) -> None:
+    """Write the JSON result (see the module docstring)."""
+    T = result if isinstance(result, (np.ndarray, list)) else result.T_eff_marker
+    atomic_write(path, _render_json(_rigid(T), result, inputs))
+
+
+def write_txt(path: str | os.PathLike, T_eff_marker: Any) -> None:
+    """Write the 4x4 matrix as text (mm)."""
+    atomic_write(path, _render_txt(_rigid(T_eff_marker)))
+
+
+def write_itk(path: str | os.PathLike, T_eff_marker: Any) -> None:
+    """Write a 3D Slicer / ITK transform file; see the module docstring for its conventions."""
+    atomic_write(path, _render_itk(_rigid(T_eff_marker)))
+
+
+def write_ros_yaml(path: str | os.PathLike, T_eff_marker: Any) -> None:
+    """Write ROS-style YAML: metres and the quaternion (rx, ry, rz, rw), rw >= 0."""
+    atomic_write(path, _render_yaml(_rigid(T_eff_marker)))
+
+
+def write_npy(path: str | os.PathLike, T_eff_marker: Any) -> None:
+    """Write the 4x4 float64 matrix as ``.npy`` (mm)."""
+    atomic_write(path, _render_npy(_rigid(T_eff_marker)))
+
+
+# -- reading back ---------------------------------------------------------------------------
+
+
+def _parse_itk(text: str, path: str) -> np.ndarray:
+    lines = text.splitlines()
+    if not lines or not lines[0].startswith("#Insight Transform File"):
+        raise InputError(path, "an ITK transform file starts with '#Insight Transform File V1.0'", 1)
+    params = fixed = None
+    kind = None
+    for n, line in enumerate(lines, start=1):
+        if line.startswith("Transform:"):
+            if kind is not None:
+                raise InputError(path, "the file holds more than one transform; gbec reads a single affine one", n)
+            kind = line.split(":", 1)[1].strip()
+            if kind not in ("AffineTransform_double_3_3", "AffineTransform_float_3_3"):
+                raise InputError(path, f"unsupported transform type {kind!r}; expected AffineTransform_double_3_3", n)
+        elif line.startswith("Parameters:"):
+            params = [float(v) for v in line.split(":", 1)[1].split()]
+            if len(params) != 12:
+                raise InputError(path, f"an affine transform has 12 parameters, got {len(params)}", n)
+        elif line.startswith("FixedParameters:"):
+            fixed = [float(v) for v in line.split(":", 1)[1].split()]
+    if params is None:
+        raise InputError(path, "no 'Parameters:' line")
+    A = np.array(params[:9]).reshape(3, 3)
+    c = np.array(fixed if fixed and len(fixed) == 3 else [0.0, 0.0, 0.0])
+    M = np.eye(4)
+    M[:3, :3] = A
+    M[:3, 3] = np.array(params[9:]) + c - A @ c
+    return _LPS @ np.linalg.inv(M) @ _LPS
+
+
+def _parse_yaml(text: str, path: str) -> np.ndarray:
+    vals: dict[str, float] = {}
+    units = "m"
+    for n, raw in enumerate(text.splitlines(), start=1):
+        line = raw.split("#", 1)[0].rstrip()
+        if not line.strip() or ":" not in line:
+            continue
+        key, value = (s.strip() for s in line.split(":", 1))
+        if key == "units":
+            units = value
+        elif raw.startswith((" ", "\t")) and key in ("x", "y", "z", "rx", "ry", "rz", "rw"):
+            try:
+                vals[key] = float(value)
+            except ValueError:
+                raise InputError(path, f"{key} must be a number, got {value!r}", n) from None
+    missing = [k for k in ("x", "y", "z", "rx", "ry", "rz", "rw") if k not in vals]
+    if missing:
+        raise InputError(path, f"the YAML transform lacks {', '.join(missing)}")
+    from gbec.io.pose_stream import quaternion_to_matrix
+
+    q = np.array([vals["rw"], vals["rx"], vals["ry"], vals["rz"]])
+    if abs(np.linalg.norm(q) - 1.0) > 1e-6:
+        raise InputError(path, f"the quaternion has norm {np.linalg.norm(q):.9g}, not 1")
+    T = np.eye(4)
+    T[:3, :3] = quaternion_to_matrix(q)[0]
+    T[:3, 3] = [vals["x"], vals["y"], vals["z"]]
+    T[:3, 3] *= {"m": 1000.0, "mm": 1.0}.get(units, 1000.0)
+    return T
+
+
+def read_transform(path: str | os.PathLike) -> np.ndarray:
+    """Read ``T_eff_marker`` (4, 4, mm) back from any file the writers produce (by suffix)."""
+    spath = str(path)
+    fmt = output_format(path)
+    try:
+        if fmt == "npy":
+            T = np.load(path, allow_pickle=False)
+        else:
+            text = Path(path).read_text(encoding="utf-8")
+            if fmt == "json":
+                try:
+                    data = json.loads(text)
+                except json.JSONDecodeError as e:
+                    raise InputError(spath, f"invalid JSON: {e.msg}", e.lineno) from None
+                if not isinstance(data, dict) or "T_eff_marker" not in data:
+                    raise InputError(spath, "the JSON file holds no \"T_eff_marker\"")
+                T = np.array(data["T_eff_marker"], dtype=float)
+            elif fmt == "txt":
+                if text.startswith("#Insight Transform File"):
+                    T = _parse_itk(text, spath)
+                else:
+                    T = np.loadtxt(_io.StringIO(text), comments="#", ndmin=2)
+            elif fmt == "itk":
+                T = _parse_itk(text, spath)
+            else:
+                T = _parse_yaml(text, spath)
+    except OSError as e:
+        raise InputError(spath, f"cannot read transform: {e.strerror}") from None
+    except ValueError as e:
+        if isinstance(e, InputError):
+            raise
+        raise InputError(spath, f"cannot parse a 4x4 transform: {e}") from None
+    T = np.asarray(T, dtype=float)
+    if T.shape != (4, 4):
+        raise InputError(spath, f"expected a 4x4 transform, got shape {T.shape}")
+    try:
+        _rigid(T, "the transform")
+    except ValueError as e:
+        raise InputError(spath, str(e)) from None
+    return T

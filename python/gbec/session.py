@@ -1,0 +1,316 @@
+"""Sessions: which recordings (and frame ranges) hold each groove trace and landmark touch, and
+turning them, or one continuous recording, into a :class:`gbec.Digitization`.
+
+Session file (TOML; relative paths are relative to the session file)::
+
+    marker = "marker"            # tool names (or port-label substrings) in the tracker files
+    probe = "probe"
+    tip = [0.0, 0.0, 150.0]      # probe tip in the probe frame, mm ...
+    # pivot = { file = "pivot.csv", frames = [0, 600] }   # ... or a pivot recording
+    file = "session.csv"         # optional default recording for features that name none
+    format = "ndi-track"         # optional (detected from the content otherwise)
+    units = "mm"                 # optional units of the tracker files
+
+    [grooves]                    # names as in the tool file
+    G1 = { file = "g1.csv" }                   # a whole file
+    G2 = { frames = [1200, 1650] }             # frames first..last (inclusive) of `file`
+    [landmarks]
+    L1 = { file = "touches.csv", frames = [3000, 3100] }   # still tip: robust mean + jitter
+"""
+
+from __future__ import annotations
+
+import os
+import re
+import tomllib
+from collections.abc import Mapping
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from gbec.digitization import Digitization
+from gbec.errors import InputError
+from gbec.io import read_tracker, select_tool
+from gbec.io.pose_stream import PoseStream, ProgressFn
+from gbec.pivot import pivot_calibration
+from gbec.tool import Tool
+from gbec.tracing import digitize, landmark_touch, segment
+
+__all__ = ["FeatureSource", "Session", "digitization_from_recording"]
+
+#: Fewest digitized points accepted for a groove trace and for a landmark touch.
+MIN_GROOVE_POINTS = 5
+MIN_TOUCH_POINTS = 3
+_TOP_KEYS = {"marker", "probe", "tip", "pivot", "file", "format", "units", "grooves", "landmarks"}
+
+
+@dataclass(frozen=True)
+class FeatureSource:
+    """Where one feature was recorded: a file, an optional inclusive frame range, and the line
+    of the session file that says so."""
+
+    file: Path
+    frames: tuple[int, int] | None = None
+    line: int | None = None
+
+
+def _key_lines(text: str) -> dict[tuple[str, str], int]:
+    """(table, key) → line number of ``key = ...`` in a TOML text ('' for the top level)."""
+    out: dict[tuple[str, str], int] = {}
+    table = ""
+    for n, raw in enumerate(text.splitlines(), start=1):
+        line = raw.strip()
+        m = re.match(r"^\[\s*([^\]]+?)\s*\]", line)
+        if m:
+            table = m.group(1).strip().strip('"')
+            continue
+        m = re.match(r'^("[^"]*"|[A-Za-z0-9_-]+)\s*=', line)
+        if m:
+            out.setdefault((table, m.group(1).strip('"')), n)
+    return out
+
+
+@dataclass
+class Session:
+    """A parsed session file; see the module docstring."""
+
+    path: Path
+    marker: str
+    probe: str
+    tip: np.ndarray | None = None
+    pivot: FeatureSource | None = None
+    format: str | None = None
+    units: str | None = None
+    grooves: dict[str, FeatureSource] = field(default_factory=dict)
+    landmarks: dict[str, FeatureSource] = field(default_factory=dict)
+
+    @classmethod
+    def from_file(cls, path: str | os.PathLike, tool: Tool | None = None) -> Session:
+        """Read and check a session file (against ``tool``'s feature names when given).
+
+        Raises
+        ------
+        gbec.InputError
+            Syntax errors, unknown keys, a feature the tool lacks, bad frame ranges (with the line).
+        """
+        path = Path(path)
+        try:
+            text = path.read_text(encoding="utf-8")
+        except OSError as e:
+            raise InputError(path, f"cannot read session file: {e.strerror}") from None
+        if not text.strip():
+            raise InputError(path, "the session file is empty")
+        try:
+            data = tomllib.loads(text)
+        except tomllib.TOMLDecodeError as e:
+            msg = str(e)
+            m = re.search(r"\(at line (\d+)", msg)
+            raise InputError(path, f"invalid TOML: {msg.split(' (at line ')[0]}", int(m.group(1)) if m else None) from None
+        lines = _key_lines(text)
+        base = path.parent
+
+        def fail(problem: str, table: str = "", key: str = "") -> InputError:
+            return InputError(path, problem, lines.get((table, key)))
+
+        unknown = sorted(set(data) - _TOP_KEYS)
+        if unknown:
+            raise fail(f"unknown key {unknown[0]!r}; a session has: {', '.join(sorted(_TOP_KEYS))}", "", unknown[0])
+        for k in ("marker", "probe"):
+            if not isinstance(data.get(k), str) or not data[k]:
+                raise fail(f"{k} = \"<tool name in the tracker files>\" is required", "", k)
+        default_file = data.get("file")
+        if default_file is not None and not isinstance(default_file, str):
+            raise fail("file must be a path string", "", "file")
+
+        def source(value: Any, table: str, key: str) -> FeatureSource:
+            if isinstance(value, str):
+                value = {"file": value}
+            if not isinstance(value, Mapping) or not set(value) <= {"file", "frames"}:
+                raise fail(f"{table + '.' if table else ''}{key} must be {{ file = \"...\", frames = [first, last] }}", table, key)
+            f = value.get("file", default_file)
+            if not isinstance(f, str):
+                raise fail(f"{table + '.' if table else ''}{key} names no file and the session has no default file", table, key)
+            frames = value.get("frames")
+            if frames is not None:
+                if (
+                    not isinstance(frames, list) or len(frames) != 2
+                    or not all(isinstance(v, int) and not isinstance(v, bool) for v in frames)
+                    or frames[0] > frames[1]
+                ):
+                    raise fail(f"{table + '.' if table else ''}{key}.frames must be [first, last] integers with first <= last, got {frames!r}", table, key)
+                frames = (int(frames[0]), int(frames[1]))
+            return FeatureSource(file=(base / f), frames=frames, line=lines.get((table, key)))
+
+        tip = data.get("tip")
+        pivot = data.get("pivot")
+        if (tip is None) == (pivot is None):
+            raise fail("give the probe tip as either tip = [x, y, z] (mm) or pivot = { file = ... }", "", "tip" if tip is not None else "pivot")
+        if tip is not None:
+            try:
+                tip = np.asarray(tip, dtype=float)
+            except (TypeError, ValueError):
+                raise fail(f"tip must be 3 numbers [x, y, z] in mm, got {data['tip']!r}", "", "tip") from None
+            if tip.shape != (3,) or not np.all(np.isfinite(tip)):
+                raise fail(f"tip must be 3 numbers [x, y, z] in mm, got {data['tip']!r}", "", "tip")
+        piv = source(pivot, "", "pivot") if pivot is not None else None
+        units = data.get("units")
+        if units is not None and units not in ("mm", "m"):
+            raise fail(f"units must be 'mm' or 'm', got {units!r}", "", "units")
+        sess = cls(path=path, marker=data["marker"], probe=data["probe"], tip=tip, pivot=piv,
+                   format=data.get("format"), units=units)
+        for table, target, names in (
+            ("grooves", sess.grooves, None if tool is None else tool.grooves),
+            ("landmarks", sess.landmarks, None if tool is None else tool.landmarks),
+        ):
+            entries = data.get(table, {})
+            if not isinstance(entries, Mapping):
+                raise fail(f"[{table}] must be a table of name = {{ file = ..., frames = [...] }}", "", table)
+            for key, value in entries.items():
+                if names is not None and key not in names:
+                    raise fail(
+                        f"{table[:-1]} {key!r} is not in the tool file; its {table} are: {', '.join(names) or '(none)'}",
+                        table, key,
+                    )
+                target[key] = source(value, table, key)
+        if not sess.grooves and not sess.landmarks:
+            raise fail("the session lists no [grooves] and no [landmarks]")
+        return sess
+
+    def to_digitization(
+        self, tool: Tool, progress: ProgressFn | None = None, pivot_method: str = "algebraic"
+    ) -> tuple[Digitization, dict[str, Any]]:
+        """Read the recordings and digitize every feature.
+
+        Returns
+        -------
+        (Digitization, dict)
+            The points in the marker frame (mm), and a summary (files, tip, per-feature points,
+            dropped frames, landmark jitter) for the result file.
+        """
+        cache: dict[Path, dict[str, PoseStream]] = {}
+
+        def streams(src: FeatureSource) -> dict[str, PoseStream]:
+            if src.file not in cache:
+                cache[src.file] = read_tracker(src.file, format=self.format, units=self.units, progress=progress)
+            return cache[src.file]
+
+        def pick(src: FeatureSource, name: str) -> PoseStream:
+            s = select_tool(streams(src), name, str(src.file))
+            if src.frames is not None:
+                s = s.between(*src.frames)
+                if len(s) == 0:
+                    raise InputError(self.path, f"frames {src.frames[0]}..{src.frames[1]} are not in {src.file}", src.line)
+            return s
+
+        summary: dict[str, Any] = {"session": str(self.path), "marker": self.marker, "probe": self.probe}
+        if self.tip is not None:
+            tip = self.tip
+            summary["tip_mm"] = tip.tolist()
+            summary["tip_source"] = "session"
+        else:
+            assert self.pivot is not None
+            probe = pick(self.pivot, self.probe)
+            piv = pivot_calibration(probe)
+            tip = piv.tip
+            summary["tip_mm"] = tip.tolist()
+            summary["tip_source"] = f"pivot calibration of {self.pivot.file}"
+            summary["pivot_rms_mm"] = piv.rms
+            summary["pivot_poses"] = piv.num_poses
+            summary["pivot_dropped_frames"] = piv.num_missing
+        dig = Digitization()
+        features: dict[str, Any] = {}
+        for kind, table in (("groove", self.grooves), ("landmark", self.landmarks)):
+            for name, src in table.items():
+                marker = pick(src, self.marker)
+                probe = pick(src, self.probe)
+                pts, frames = digitize(marker, probe, tip, return_frames=True)
+                need = MIN_GROOVE_POINTS if kind == "groove" else MIN_TOUCH_POINTS
+                rng = f"frames {src.frames[0]}..{src.frames[1]} of " if src.frames else ""
+                if len(pts) < need:
+                    raise InputError(
+                        self.path,
+                        f"{kind} {name!r}: only {len(pts)} frames of {rng}{src.file} have both the marker and the "
+                        f"probe tracked; at least {need} are needed",
+                        src.line,
+                    )
+                info: dict[str, Any] = {
+                    "kind": kind, "file": str(src.file), "frames": list(src.frames) if src.frames else None,
+                    "points": int(len(pts)), "dropped_frames": int(len(probe) - len(pts)),
+                }
+                if kind == "groove":
+                    dig.grooves[name] = pts
+                else:
+                    touch = landmark_touch(pts)
+                    dig.landmarks[name] = touch.point
+                    info.update(jitter_mm=touch.jitter_mm, points_used=touch.num_used)
+                features[name] = info
+        summary["features"] = features
+        summary["tracker_files"] = sorted(str(p) for p in cache)
+        return dig, summary
+
+
+def digitization_from_recording(
+    tool: Tool,
+    streams: Mapping[str, PoseStream],
+    marker: str,
+    probe: str,
+    tip: Any,
+    method: str = "grooves",
+    gap_frames: int = 5,
+    jump_mm: float = 10.0,
+    min_points: int = MIN_GROOVE_POINTS,
+    path: str = "",
+) -> tuple[Digitization, dict[str, Any]]:
+    """Segment one continuous recording into the tool's features, in tool-file order.
+
+    ``method`` says what the recording holds: ``"grooves"`` (a trace per groove),
+    ``"landmarks"`` (a still touch per landmark) or ``"combined"`` (the grooves, then the
+    landmarks). See :func:`gbec.segment` for ``gap_frames``, ``jump_mm`` and ``min_points``.
+
+    Raises
+    ------
+    gbec.InputError
+        A tool name missing from the file, or a number of pieces that differs from the number of
+        features (the message lists the pieces found).
+    """
+    m = select_tool(streams, marker, path)
+    p = select_tool(streams, probe, path)
+    if m is p:
+        raise InputError(path, f"--marker {marker!r} and --probe {probe!r} select the same tool {m.name!r}")
+    traces = segment(m, p, tip, gap_frames=gap_frames, jump_mm=jump_mm, min_points=min_points)
+    features: list[tuple[str, str]] = []
+    if method in ("grooves", "combined"):
+        features += [("groove", g) for g in tool.grooves]
+    if method in ("landmarks", "combined"):
+        features += [("landmark", name) for name in tool.landmarks]
+    if len(traces) != len(features):
+        found = ", ".join(f"{t.first_frame}..{t.last_frame}" for t in traces[:12]) + (" ..." if len(traces) > 12 else "")
+        want = f"{sum(k == 'groove' for k, _ in features)} grooves" if method == "grooves" else (
+            f"{sum(k == 'landmark' for k, _ in features)} landmark touches" if method == "landmarks"
+            else f"{len(tool.grooves)} grooves then {len(tool.landmarks)} landmark touches")
+        raise InputError(
+            path,
+            f"found {len(traces)} traces (frames {found or 'none'}) but the tool file lists {want}; "
+            f"adjust --gap-frames/--jump-mm/--min-points or describe the recording in a session file",
+        )
+    n_both = int(np.count_nonzero(np.isin(m.frame[m.valid], p.frame[p.valid])))
+    summary: dict[str, Any] = {
+        "tracker_files": [path], "marker": m.name, "probe": p.name, "tip_mm": np.asarray(tip, dtype=float).tolist(),
+        "frames": len(p), "frames_with_both_tools": n_both, "dropped_frames": len(p) - n_both,
+        "segmentation": {"gap_frames": gap_frames, "jump_mm": jump_mm, "min_points": min_points},
+    }
+    dig = Digitization()
+    feats: dict[str, Any] = {}
+    for (kind, name), tr in zip(features, traces):
+        info: dict[str, Any] = {"kind": kind, "frames": [tr.first_frame, tr.last_frame], "points": len(tr)}
+        if kind == "groove":
+            dig.grooves[name] = tr.points
+        else:
+            touch = landmark_touch(tr.points)
+            dig.landmarks[name] = touch.point
+            info.update(jitter_mm=touch.jitter_mm, points_used=touch.num_used)
+        feats[name] = info
+    summary["features"] = feats
+    return dig, summary
