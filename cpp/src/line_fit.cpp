@@ -4,9 +4,11 @@
 #include <Eigen/Geometry>
 #include <Eigen/SVD>
 #include <cmath>
+#include <limits>
 #include <sstream>
 
 #include "checks.hpp"
+#include "perpendicular.hpp"
 
 namespace gbec {
 
@@ -50,6 +52,61 @@ LineFit fit_line(const Eigen::Matrix3Xd& points, const Eigen::VectorXd& weights)
   fit.max_mm = fit.distances_mm.maxCoeff();
   fit.t_min_mm = fit.projections_mm.minCoeff();
   fit.t_max_mm = fit.projections_mm.maxCoeff();
+  fit.weights = w;
+  const Eigen::Matrix2Xd components = detail::perpendicular_basis(fit.direction) * perpendicular;
+  fit.sigma_mm = robust_sigma_mm(components.reshaped());
+  return fit;
+}
+
+LineFit fit_line_robust(const Eigen::Matrix3Xd& points, const RobustOptions& options) {
+  validate(options, "fit_line_robust");
+  LineFit fit = fit_line(points);
+  const Eigen::Index n = points.cols();
+  double sigma = options.sigma_mm > 0.0 ? options.sigma_mm : fit.sigma_mm;
+  const double k = options.loss_scale;
+  const double scale = std::max(1.0, points.cwiseAbs().maxCoeff());
+  if (options.loss != RobustLoss::None) {
+    // IRLS: each weighted TLS step does not increase Σ ρ(d²/σ²) (the usual majorisation
+    // argument); stop when the line no longer moves.
+    for (int iteration = 0; iteration < 100; ++iteration) {
+      Eigen::VectorXd w(n);
+      for (Eigen::Index i = 0; i < n; ++i) {
+        const double d = fit.distances_mm[i] / sigma;
+        w[i] = robust_weight(options.loss, k, d * d);
+      }
+      LineFit next = fit_line(points, w);
+      const double moved = (next.centroid - fit.centroid).norm() +
+                           scale * (1.0 - std::abs(next.direction.dot(fit.direction)));
+      fit = std::move(next);
+      // σ follows the line (MAD of its residuals), unless it was given.
+      if (options.sigma_mm <= 0.0) sigma = fit.sigma_mm;
+      if (moved <= 1e-13 * scale) break;
+    }
+  }
+  // Weights, flags and extent from the final line; σ re-estimated on its residuals.
+  if (options.loss != RobustLoss::None) {
+    for (Eigen::Index i = 0; i < n; ++i) {
+      const double d = fit.distances_mm[i] / sigma;
+      fit.weights[i] = robust_weight(options.loss, k, d * d);
+    }
+  }
+  for (Eigen::Index i = 0; i < n; ++i) {
+    if (fit.distances_mm[i] > options.outlier_threshold * fit.sigma_mm) fit.outliers.push_back(static_cast<int>(i));
+  }
+  if (static_cast<Eigen::Index>(fit.outliers.size()) <= n - 2) {
+    double lo = std::numeric_limits<double>::infinity(), hi = -lo;
+    std::size_t next_flag = 0;
+    for (Eigen::Index i = 0; i < n; ++i) {
+      if (next_flag < fit.outliers.size() && fit.outliers[next_flag] == i) {
+        ++next_flag;
+        continue;
+      }
+      lo = std::min(lo, fit.projections_mm[i]);
+      hi = std::max(hi, fit.projections_mm[i]);
+    }
+    fit.t_min_mm = lo;
+    fit.t_max_mm = hi;
+  }
   return fit;
 }
 

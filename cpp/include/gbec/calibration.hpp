@@ -4,7 +4,9 @@
 /// attachment's landmarks and grooves, expressed in the tool marker's frame, to T_eff_marker.
 
 #include <gbec/line_fit.hpp>
+#include <gbec/robust.hpp>
 #include <gbec/tool_model.hpp>
+#include <gbec/uncertainty.hpp>
 
 #include <Eigen/Core>
 #include <Eigen/Geometry>
@@ -27,6 +29,10 @@ enum class CalibrationMethod {
   Landmarks,  ///< paired-point registration of the digitized landmarks to the CAD landmarks
   Grooves,    ///< the paper's method (§III-B): line fit, sample, pair with the CAD groove, register
   Combined,   ///< landmarks and groove samples in one registration
+  /// Robust point-to-line / point-to-point least squares over every digitized point, started
+  /// from the closed-form result (combined, grooves or landmarks: whatever was digitized); see
+  /// refinement.hpp.
+  Refine,
 };
 
 /// How the grooves method decides which end of a fitted line is the CAD start.
@@ -35,11 +41,36 @@ enum class GrooveOrientation {
   BestFit,            ///< choose the per-groove directions that minimise the FRE
 };
 
+/// Settings of CalibrationMethod::Refine.
+struct RefinementOptions {
+  /// > 0 adds weak constraints tying, for each groove, the along-groove coordinates of its two
+  /// extreme digitized points to the CAD start and end (σ in mm). Needed when the grooves alone
+  /// leave a direction free (all parallel); biased when the operator stops short of the ends,
+  /// so keep it weak (several mm). 0 (the default) leaves them out.
+  double endpoint_sigma_mm = 0.0;
+  /// Per-axis σ of landmark touches (mm); 0 uses the groove points' σ (robust_options.sigma_mm
+  /// or its estimate).
+  double landmark_sigma_mm = 0.0;
+  /// Relative eigenvalue below which a pose direction counts as unconstrained (see Observability).
+  double observability_tolerance = 1e-8;
+  int max_iterations = 100;
+  /// Start of the minimisation; by default the closed-form result.
+  std::optional<Eigen::Isometry3d> initial_T_eff_marker;
+};
+
 struct CalibrationOptions {
   CalibrationMethod method = CalibrationMethod::Grooves;
   /// Points sampled on each fitted line and on each CAD groove (n ≥ 2; paper: 10).
   int samples_per_groove = 10;
   GrooveOrientation orientation = GrooveOrientation::DigitizationOrder;
+  /// Closed-form methods: fit the grooves with fit_line_robust (IRLS with robust_options) instead
+  /// of plain TLS. The refine method always starts from robust line fits.
+  bool robust = false;
+  /// Loss, noise σ and outlier threshold of the robust line fits, of the refinement, and of the
+  /// outlier flags every method reports.
+  RobustOptions robust_options;
+  /// Settings of CalibrationMethod::Refine only.
+  RefinementOptions refinement;
 };
 
 /// Per-groove report (all mm).
@@ -56,11 +87,37 @@ struct GrooveReport {
   /// RMS distance of the raw points' projections on the fitted line to the same CAD line (FLE
   /// after line correction).
   double fle_after_mm = 0.0;
+  /// Distance of each raw point to the CAD groove line, under the result's T_eff_marker, (N) mm.
+  Eigen::VectorXd distances_mm;
+  /// Per-point robust weights, (N) in (0, 1]: refine: ρ'(d²/σ²) at the solution; closed-form
+  /// methods: the IRLS weights of the line fit (ones unless robust).
+  Eigen::VectorXd weights;
+  /// Indices of points with distances_mm > outlier_threshold · CalibrationResult::sigma_mm.
+  std::vector<int> outliers;
 };
 
 struct LandmarkReport {
   std::string name;
   double residual_mm = 0.0;  ///< ‖T_eff_marker·digitized − cad‖
+  Eigen::Vector3d cad_mm = Eigen::Vector3d::Zero();  ///< the CAD landmark, end-effector frame
+  double weight = 1.0;   ///< robust weight (refine: ρ'(r²/σ²); closed-form methods: 1)
+  bool outlier = false;  ///< residual_mm > outlier_threshold · CalibrationResult::landmark_sigma_mm
+};
+
+/// How the refine method's minimisation went.
+struct RefinementSummary {
+  int iterations = 0;
+  bool converged = false;      ///< Ceres reported convergence (not the iteration limit)
+  double initial_cost = 0.0;   ///< ½ Σ ρ(s) at the start (s = normalised squared residual)
+  double final_cost = 0.0;
+  RobustLoss loss = RobustLoss::Huber;
+  double loss_scale_mm = 0.0;  ///< where the loss turns robust for groove points, mm
+  /// σ used to normalise the residuals: given, or the MAD at the start; when the refined
+  /// residuals' MAD is below 0.8× that, the problem is solved again with it (and this is that σ).
+  double start_sigma_mm = 0.0;
+  /// Start → result change: rotation (deg) and translation (mm).
+  double rotation_change_deg = 0.0;
+  double translation_change_mm = 0.0;
 };
 
 struct CalibrationResult {
@@ -68,25 +125,60 @@ struct CalibrationResult {
   /// Rotation orthonormal with det +1.
   Eigen::Isometry3d T_eff_marker = Eigen::Isometry3d::Identity();
   CalibrationMethod method = CalibrationMethod::Grooves;
-  double fre_mm = 0.0;       ///< RMS over every registered pair
-  int num_pairs = 0;         ///< pairs in the registration
+  /// RMS over every registered pair; refine: RMS of the groove points' distances to their CAD
+  /// lines and of the landmark residuals together.
+  double fre_mm = 0.0;
+  int num_pairs = 0;         ///< pairs in the registration; refine: groove points + landmarks
   std::vector<GrooveReport> grooves;      ///< one per digitized groove (whatever the method)
   std::vector<LandmarkReport> landmarks;  ///< one per digitized landmark (whatever the method)
   /// RMS over all groove points of fle_before_mm / fle_after_mm; empty without grooves.
   std::optional<double> fle_before_mm;
   std::optional<double> fle_after_mm;
+
+  /// 6×6 covariance of T_eff_marker in the order of uncertainty.hpp: [δθx, δθy, δθz (rad),
+  /// δtx, δty, δtz (mm)], R = Exp(δθ)·R̂ (left perturbation about the end-effector axes),
+  /// t = t̂ + δt. Refine: robust sandwich (b/a²)·H⁻¹ at the solution (H = JᵀJ of the normalised
+  /// residuals, a, b the mean curvature and squared score of the loss; plain (JᵀJ)⁻¹·s² for
+  /// RobustLoss::None), endpoint constraints added as priors. Landmarks: s²(JᵀJ)⁻¹ of the paired
+  /// points at the solution, s² = Σ‖r‖²/(3N − 6) (exact to first order for Arun's least squares).
+  /// Grooves / combined: none (the sampled pairs are not independent measurements; use Refine).
+  std::optional<Matrix6d> covariance;
+  /// Directions the features used constrain (always computed, at the result).
+  Observability observability;
+  /// Robust per-axis σ (MAD) of the final groove-point residual components (mm); 0 without grooves.
+  double sigma_mm = 0.0;
+  /// The same for the landmarks (mm; 0 with fewer than 3 landmarks: then sigma_mm is used).
+  double landmark_sigma_mm = 0.0;
+  /// Refine only.
+  std::optional<RefinementSummary> refinement;
+
+  /// 1-σ rotation about the end-effector x/y/z axes, degrees. @throws GbecError without covariance.
+  Eigen::Vector3d std_rotation_deg() const;
+  /// 1-σ translation along x/y/z of the end-effector frame, mm. @throws GbecError without covariance.
+  Eigen::Vector3d std_translation_mm() const;
+  /// Predicted RMS target registration error (mm) at `point_eff` (end-effector frame, mm), by
+  /// first-order propagation of `covariance`: √tr(target_covariance). @throws GbecError without
+  /// covariance (grooves / combined: use the refine method).
+  double predicted_tre_mm(const Eigen::Vector3d& point_eff) const;
+  /// Fitzpatrick–West–Maurer 1998 TRE (mm) at `point_eff` for the landmarks method, with FLE²
+  /// estimated from the FRE as FRE²·N/(N − 2). @throws GbecError for other methods.
+  double fitzpatrick1998_tre_mm(const Eigen::Vector3d& point_eff) const;
 };
 
 /// Calibrate T_eff_marker from a digitization of `tool`.
 /// @throws std::invalid_argument a feature the tool lacks (the message lists the tool's names),
 ///         non-finite points, a groove with fewer than 2 points, samples_per_groove < 2, or a
-///         method without the data it needs (landmarks: ≥ 3 landmarks; grooves: ≥ 1 groove).
+///         method without the data it needs (landmarks: ≥ 3 landmarks; grooves: ≥ 1 groove),
+///         invalid robust or refinement options.
 /// @throws DegenerateGeometryError the features used are collinear (e.g. one groove alone, or
-///         parallel grooves on one line) or a groove's points coincide.
+///         parallel grooves on one line) or a groove's points coincide; for Refine also when the
+///         features leave a pose direction free (e.g. all grooves parallel) and the endpoint
+///         constraints are off: the message names the free direction and what to add.
+/// @throws GbecError the refinement's solver failed.
 CalibrationResult calibrate(const ToolModel& tool, const Digitization& digitization,
                             const CalibrationOptions& options = {});
 
-/// Name used in reports and the Python API ("landmarks", "grooves", "combined").
+/// Name used in reports and the Python API ("landmarks", "grooves", "combined", "refine").
 std::string to_string(CalibrationMethod method);
 /// Inverse of to_string; @throws std::invalid_argument listing the valid names.
 CalibrationMethod calibration_method_from_string(const std::string& name);

@@ -2,7 +2,10 @@
 /// @file line_fit.hpp
 /// Total-least-squares 3D line fit (the SVD line regression of GBEC, Liu et al. §III-B).
 
+#include <gbec/robust.hpp>
+
 #include <Eigen/Core>
+#include <vector>
 
 namespace gbec {
 
@@ -17,8 +20,18 @@ struct LineFit {
   double rms_mm = 0.0;             ///< RMS of distances_mm
   double mean_mm = 0.0;            ///< mean of distances_mm
   double max_mm = 0.0;             ///< max of distances_mm
-  double t_min_mm = 0.0;           ///< smallest projection (extent start)
-  double t_max_mm = 0.0;           ///< largest projection (extent end)
+  /// Smallest / largest projection (the digitized extent). The robust fit takes them over the
+  /// points it did not flag, so a slip beyond a groove end does not stretch the extent.
+  double t_min_mm = 0.0;
+  double t_max_mm = 0.0;
+  /// Per-point weights of the final fit, (N): the given weights for fit_line (ones by default),
+  /// the IRLS weights ρ'(d²/σ²) ∈ (0, 1] for fit_line_robust.
+  Eigen::VectorXd weights;
+  /// Robust per-axis σ of the perpendicular residual components (mm; MAD, see robust_sigma_mm).
+  double sigma_mm = 0.0;
+  /// Indices of the points farther than outlier_threshold·sigma_mm from the line (robust fit
+  /// only; empty for fit_line).
+  std::vector<int> outliers;
   /// Singular values (descending) of the centred point matrix; [1]/[0] tells how line-like.
   Eigen::Vector3d singular_values_mm = Eigen::Vector3d::Zero();
 
@@ -38,6 +51,13 @@ struct LineFit {
 /// @throws std::invalid_argument fewer than 2 points, non-finite values, bad weights.
 /// @throws DegenerateGeometryError all points coincident (no direction).
 LineFit fit_line(const Eigen::Matrix3Xd& points, const Eigen::VectorXd& weights = Eigen::VectorXd());
+
+/// Robust line fit: iteratively reweighted total least squares with the loss of `options`
+/// (weights ρ'(d_i²/σ²), σ = options.sigma_mm or the MAD estimate of the current line's residuals,
+/// updated every iteration), then flags the points beyond options.outlier_threshold robust σ of the
+/// final line (σ re-estimated by MAD). With RobustLoss::None it equals fit_line (and still flags).
+/// @throws like fit_line, and std::invalid_argument for invalid options.
+LineFit fit_line_robust(const Eigen::Matrix3Xd& points, const RobustOptions& options = {});
 
 /// Perpendicular distance (mm) of p to the infinite line through a and b (a ≠ b).
 double distance_to_line(const Eigen::Vector3d& p, const Eigen::Vector3d& a, const Eigen::Vector3d& b);
