@@ -1,0 +1,249 @@
+#pragma once
+/// @file handeye.hpp
+/// The classic robot-pose hand-eye calibrations, as baselines for GBEC (Liu et al. §IV-C):
+///  - AX = XB on motion pairs: Tsai & Lenz 1989, Park & Martin 1994, Horaud & Dornaika 1995,
+///    Andreff et al. 1999, Daniilidis 1999;
+///  - AX = ZB on poses (robot-world/hand-eye): Shah 2013, Li et al. 2010, Ernst et al. 2012 (QR24);
+///  - calibrate_hand_eye(), which speaks in robot and tracker poses and picks the right one.
+///
+/// Conventions. Every transform maps coordinates of its right frame into its left frame:
+/// p_base = T_base_eff · p_eff. Translations are in mm, rotations orthonormal with det +1.
+/// AX = XB: A_k · X = X · B_k for every motion k. AX = ZB: A_i · X = Z · B_i for every pose i.
+
+#include <Eigen/Core>
+#include <Eigen/Geometry>
+#include <string>
+#include <vector>
+
+namespace gbec {
+
+/// Closed-form AX = XB solvers. Names follow the first author and year of the paper.
+enum class AxxbMethod {
+  Tsai1989,        ///< Tsai & Lenz: modified Rodrigues vectors, rotation then translation
+  Park1994,        ///< Park & Martin: log-map least squares (orthogonal Procrustes), then translation
+  Horaud1995,      ///< Horaud & Dornaika: unit-quaternion eigenproblem, then translation
+  Andreff1999,     ///< Andreff, Horaud & Espiau: Kronecker-product linear system (12 unknowns)
+  Daniilidis1999,  ///< Daniilidis: dual quaternions, rotation and translation at once (SVD)
+};
+
+/// Closed-form AX = ZB solvers.
+enum class AxzbMethod {
+  Shah2013,   ///< Shah: Kronecker product, rotations from the top singular pair, then translations
+  Li2010,     ///< Li, Wang & Wu: Kronecker linear system in 24 unknowns, rotations orthonormalised
+  Ernst2012,  ///< Ernst et al. QR24: the same 24 unknowns kept non-orthogonal (raw_x, raw_z)
+};
+
+/// Robust loss of the refinement.
+enum class RefineLoss { None, Huber, Cauchy };
+
+/// Optional Ceres refinement on SE(3) x SE(3) (EigenQuaternionManifold x R^3 per transform) from the
+/// closed-form start. Residual of pose (or motion) i: [s · angle_axis(R_Ei); t_Ei] in mm, where E_i is
+/// the discrepancy transform the result reports (see the *_residuals fields) and s = rotation_scale_mm.
+struct RefineOptions {
+  bool enabled = false;
+  /// How many mm one radian of rotation residual counts as (the lever arm at which rotation and
+  /// translation errors weigh the same). Must be > 0.
+  double rotation_scale_mm = 100.0;
+  RefineLoss loss = RefineLoss::None;
+  /// Scale of the robust loss in residual units (mm); residuals beyond it are down-weighted.
+  double loss_scale_mm = 1.0;
+  int max_iterations = 100;
+};
+
+/// How well the motions determine the rotation: the 3x3 scatter Σ_k α_k α_kᵀ of the rotation
+/// vectors α_k = θ_k n_k (rad) of the motions of A used (the matrix whose singular values are those of
+/// Park & Martin's M = Σ β_k α_kᵀ). The rotation is determined when two axes are not parallel: rank >= 2.
+struct RotationSystem {
+  int rank = 0;                                        ///< 0 .. 3, see AxxbOptions::min_axis_spread_deg
+  Eigen::Vector3d singular_values = Eigen::Vector3d::Zero();  ///< descending, rad²
+  double condition = 0.0;      ///< σ1/σ2: large when the axes are nearly parallel (inf when σ2 = 0)
+  double axis_spread_deg = 0.0;  ///< 2·atan(sqrt(σ2/σ1)): the angle between the axes for two motions
+  Eigen::Vector3d dominant_axis = Eigen::Vector3d::UnitZ();  ///< unit, in A's frame
+};
+
+/// Motion pair bookkeeping.
+struct PairCounts {
+  int total = 0;                   ///< motions formed (or given)
+  int used = 0;                    ///< motions that entered the solve
+  int skipped_small_rotation = 0;  ///< rotation of A or B below min_rotation_deg
+  int skipped_near_180 = 0;        ///< rotation of A or B above max_rotation_deg
+  /// Median and max of |θ(A_k) − θ(B_k)| over the used motions, degrees. The rotation angle is
+  /// invariant under A_k = X B_k X⁻¹, so a large value means A and B do not belong together
+  /// (an inverted transform or a different pose order), not noise.
+  double angle_mismatch_median_deg = 0.0;
+  double angle_mismatch_max_deg = 0.0;
+  /// Median and max of |q_A·t_A − q_B·t_B| (mm) over the same motions, with q the vector part of the
+  /// rotation quaternion: sin(θ/2) times the translation along the screw axis, which A_k = X B_k X⁻¹
+  /// also keeps (the scalar part of the dual quaternion). Catches inverted inputs even where the
+  /// angles agree to second order (small rotations).
+  double screw_mismatch_median_mm = 0.0;
+  double screw_mismatch_max_mm = 0.0;
+};
+
+struct AxxbOptions {
+  AxxbMethod method = AxxbMethod::Park1994;
+  /// Motions whose rotation (of A or of B) is below this carry no rotation information and are
+  /// skipped and counted. Degrees, >= 0.
+  double min_rotation_deg = 1.0;
+  /// Motions rotating more than this are skipped and counted: near 180° the sign of the
+  /// quaternion (and the direction of the rotation vector) is ambiguous. Degrees, <= 180.
+  double max_rotation_deg = 179.0;
+  /// The rotation system counts as rank 1 (all axes parallel) below this axis spread. Degrees.
+  double min_axis_spread_deg = 1.0;
+  /// Refuse the data when the median angle mismatch (PairCounts) exceeds this. Degrees; +inf disables.
+  double max_angle_mismatch_deg = 5.0;
+  /// Refuse the data when the median screw mismatch (PairCounts) exceeds this. mm; +inf disables.
+  double max_screw_mismatch_mm = 10.0;
+  /// Inputs whose rotation block is off orthonormal by more than this (max |RᵀR − I|) are refused.
+  double rigidity_tolerance = 1e-6;
+  RefineOptions refine;
+};
+
+struct AxxbResult {
+  /// The X of A_k · X = X · B_k. Rotation orthonormal, det +1.
+  Eigen::Isometry3d transform = Eigen::Isometry3d::Identity();
+  AxxbMethod method = AxxbMethod::Park1994;
+  PairCounts pairs;
+  RotationSystem rotation_system;
+  /// Per used motion k, of E_k = (X B_k)⁻¹ (A_k X): rotation angle (rad) and ‖translation‖ (mm).
+  Eigen::VectorXd rotation_residuals_rad;
+  Eigen::VectorXd translation_residuals_mm;
+  std::vector<int> used_motions;  ///< indices (into A, B) of the used motions
+  bool refined = false;
+};
+
+/// Solve A_k X = X B_k for X over the given motions (k = 0 .. K-1, K >= 2).
+/// @throws std::invalid_argument fewer than 2 motions, different counts, non-finite or non-rigid
+///         input (the message names the motion and by how much), bad options, or A and B whose
+///         rotation angles disagree (see AxxbOptions::max_angle_mismatch_deg).
+/// @throws DegenerateGeometryError fewer than 2 usable motions or all rotation axes parallel; the
+///         message gives the rank of the rotation system and the motion to add.
+AxxbResult solve_axxb(const std::vector<Eigen::Isometry3d>& A, const std::vector<Eigen::Isometry3d>& B,
+                      const AxxbOptions& options = {});
+
+struct AxzbOptions {
+  AxzbMethod method = AxzbMethod::Shah2013;
+  double min_axis_spread_deg = 1.0;      ///< as AxxbOptions, over the pose pairs A_j⁻¹ A_i
+  double max_angle_mismatch_deg = 5.0;   ///< as AxxbOptions, over the pose pairs
+  double max_screw_mismatch_mm = 10.0;   ///< as AxxbOptions, over the pose pairs
+  double rigidity_tolerance = 1e-6;
+  RefineOptions refine;
+};
+
+struct AxzbResult {
+  /// X and Z of A_i · X = Z · B_i. Rotations orthonormal, det +1.
+  Eigen::Isometry3d transform_x = Eigen::Isometry3d::Identity();
+  Eigen::Isometry3d transform_z = Eigen::Isometry3d::Identity();
+  AxzbMethod method = AxzbMethod::Shah2013;
+  /// The linear estimates [M | t] before orthonormalisation: for Ernst2012 and Li2010 the raw
+  /// 24-unknown least-squares solution; for Shah2013 the rotation from the singular vectors scaled to
+  /// |det| = 1 with the translations solved against it.
+  Eigen::Matrix<double, 3, 4> raw_x = Eigen::Matrix<double, 3, 4>::Zero();
+  Eigen::Matrix<double, 3, 4> raw_z = Eigen::Matrix<double, 3, 4>::Zero();
+  /// How far the raw 3x3 blocks are from a rotation: max_i |σ_i − 1| of their singular values.
+  double non_orthogonality_x = 0.0;
+  double non_orthogonality_z = 0.0;
+  RotationSystem rotation_system;  ///< over the pose pairs A_j⁻¹ A_i, i < j
+  PairCounts pairs;                ///< pose pairs examined for the mismatch check (none skipped)
+  /// Per pose i, of E_i = (Z B_i)⁻¹ (A_i X): rotation angle (rad) and ‖translation‖ (mm).
+  Eigen::VectorXd rotation_residuals_rad;
+  Eigen::VectorXd translation_residuals_mm;
+  bool refined = false;
+};
+
+/// Solve A_i X = Z B_i for X and Z over N >= 3 poses.
+/// @throws std::invalid_argument as solve_axxb (fewer than 3 poses).
+/// @throws DegenerateGeometryError all relative rotations about parallel axes.
+AxzbResult solve_axzb(const std::vector<Eigen::Isometry3d>& A, const std::vector<Eigen::Isometry3d>& B,
+                      const AxzbOptions& options = {});
+
+// ---------------------------------------------------------------------------------------------
+// Hand-eye calibration in the user's terms.
+
+enum class HandEyeSetup {
+  /// The tracker (camera) stands still, the marker rides on the end effector. Unknowns:
+  /// T_eff_marker and T_base_cam, with T_base_eff_i · T_eff_marker = T_base_cam · T_cam_marker_i.
+  MarkerInHand,
+  /// The camera rides on the end effector, the marker stands still. Unknowns: T_eff_camera and
+  /// T_base_marker, with T_base_eff_i · T_eff_camera · T_cam_marker_i = T_base_marker.
+  CameraInHand,
+};
+
+enum class PairSelection {
+  All,          ///< every pose pair i < j (as OpenCV's calibrateHandEye): N(N−1)/2 motions
+  Consecutive,  ///< pose pairs (i, i+1): N−1 motions
+};
+
+enum class HandEyeMethod {
+  Tsai1989, Park1994, Horaud1995, Andreff1999, Daniilidis1999,  ///< AX = XB on motion pairs
+  Shah2013, Li2010, Ernst2012,                                  ///< AX = ZB on the poses
+};
+
+struct HandEyeOptions {
+  HandEyeSetup setup = HandEyeSetup::MarkerInHand;
+  HandEyeMethod method = HandEyeMethod::Park1994;
+  PairSelection pairs = PairSelection::All;  ///< AX = XB methods only
+  double min_rotation_deg = 1.0;
+  double max_rotation_deg = 179.0;
+  double min_axis_spread_deg = 1.0;
+  double max_angle_mismatch_deg = 5.0;
+  double max_screw_mismatch_mm = 10.0;
+  double rigidity_tolerance = 1e-6;
+  /// When the median per-pose translation residual exceeds this (mm), the other readings of the input
+  /// (either pose list inverted, the other setup) are tried, and if one fits ten times better the call
+  /// fails naming it: an inverted input keeps every motion's angle and pitch, so only this can tell.
+  /// +inf disables.
+  double diagnose_residual_mm = 5.0;
+  /// Refines both transforms jointly on the per-pose residuals below.
+  RefineOptions refine;
+};
+
+struct HandEyeResult {
+  /// MarkerInHand: T_eff_marker; CameraInHand: T_eff_camera (p_eff = T · p_sensor).
+  Eigen::Isometry3d T_eff_sensor = Eigen::Isometry3d::Identity();
+  /// MarkerInHand: T_base_cam; CameraInHand: T_base_marker (p_base = T · p_world). For AX = XB
+  /// methods it is fitted after T_eff_sensor, minimising the per-pose residuals below (with
+  /// rotation weighted by refine.rotation_scale_mm); AX = ZB methods solve it jointly.
+  Eigen::Isometry3d T_base_world = Eigen::Isometry3d::Identity();
+  HandEyeSetup setup = HandEyeSetup::MarkerInHand;
+  HandEyeMethod method = HandEyeMethod::Park1994;
+  PairCounts pairs;
+  RotationSystem rotation_system;  ///< of the robot motions, in the end-effector frame
+  /// Per pose i: the marker pose in the base frame by the robot chain against the camera chain
+  /// (MarkerInHand: T_base_eff_i·T_eff_marker vs T_base_cam·T_cam_marker_i; CameraInHand:
+  /// T_base_eff_i·T_eff_camera·T_cam_marker_i vs T_base_marker): the angle between them (rad) and
+  /// the distance between the marker origins (mm).
+  Eigen::VectorXd rotation_residuals_rad;
+  Eigen::VectorXd translation_residuals_mm;
+  /// AX = ZB methods: the raw linear estimates (see AxzbResult); zero for AX = XB methods.
+  Eigen::Matrix<double, 3, 4> raw_eff_sensor = Eigen::Matrix<double, 3, 4>::Zero();
+  Eigen::Matrix<double, 3, 4> raw_base_world = Eigen::Matrix<double, 3, 4>::Zero();
+  double non_orthogonality_eff_sensor = 0.0;
+  double non_orthogonality_base_world = 0.0;
+  bool refined = false;
+};
+
+/// Calibrate from N >= 3 robot poses T_base_eff_i (end effector in the robot base) and the
+/// matching tracker measurements T_cam_marker_i (marker in the camera frame).
+/// @throws std::invalid_argument fewer than 3 poses, different counts, non-finite or non-rigid
+///         poses (index and amount), inconsistent motions, or residuals that another reading of the
+///         input explains (see HandEyeOptions::diagnose_residual_mm).
+/// @throws DegenerateGeometryError too few usable motions or all rotation axes parallel.
+HandEyeResult calibrate_hand_eye(const std::vector<Eigen::Isometry3d>& T_base_eff,
+                                 const std::vector<Eigen::Isometry3d>& T_cam_marker,
+                                 const HandEyeOptions& options = {});
+
+/// Names used by the Python API: "tsai1989", …, "marker-in-hand", "all", "huber".
+std::string to_string(AxxbMethod method);
+std::string to_string(AxzbMethod method);
+std::string to_string(HandEyeMethod method);
+std::string to_string(HandEyeSetup setup);
+/// Inverses; @throws std::invalid_argument listing the valid names.
+AxxbMethod axxb_method_from_string(const std::string& name);
+AxzbMethod axzb_method_from_string(const std::string& name);
+HandEyeMethod hand_eye_method_from_string(const std::string& name);
+HandEyeSetup hand_eye_setup_from_string(const std::string& name);
+PairSelection pair_selection_from_string(const std::string& name);
+RefineLoss refine_loss_from_string(const std::string& name);
+
+}  // namespace gbec

@@ -1,0 +1,96 @@
+#pragma once
+// Internal pieces shared by axxb.cpp, axzb.cpp and handeye.cpp; not installed.
+
+#include <gbec/handeye.hpp>
+
+#include <Eigen/Core>
+#include <Eigen/Geometry>
+#include <string>
+#include <vector>
+
+namespace gbec::detail {
+
+constexpr double kPi = 3.14159265358979323846;
+inline double deg(double rad) { return rad * 180.0 / kPi; }
+inline double rad(double deg) { return deg * kPi / 180.0; }
+
+using Poses = std::vector<Eigen::Isometry3d>;
+
+/// One motion pair A X = X B with what every solver needs, computed once.
+struct Motion {
+  Eigen::Matrix3d Ra, Rb;
+  Eigen::Vector3d ta, tb;
+  Eigen::Quaterniond qa, qb;      ///< unit, w >= 0 (one hemisphere)
+  double angle_a = 0.0, angle_b = 0.0;  ///< rad, in [0, π]
+  Eigen::Vector3d alpha, beta;    ///< rotation vectors θ·n (rad)
+};
+
+/// Quaternion of R on the w >= 0 hemisphere, its angle in [0, π] and rotation vector.
+void rotation_parts(const Eigen::Matrix3d& R, Eigen::Quaterniond& q, double& angle, Eigen::Vector3d& rotvec);
+Motion make_motion(const Eigen::Isometry3d& A, const Eigen::Isometry3d& B);
+
+/// Throws std::invalid_argument naming `what[i]` for non-finite or non-rigid transforms.
+void check_rigid(const Poses& poses, const std::string& what, double tolerance);
+void check_counts(const Poses& A, const Poses& B, std::size_t minimum, const std::string& who,
+                  const std::string& a_name, const std::string& b_name, const std::string& unit);
+
+/// Nearest rotation to M in the Frobenius sense (SVD, det +1).
+Eigen::Matrix3d nearest_rotation(const Eigen::Matrix3d& M);
+/// OpenCV-style normalisation of a linear estimate known up to a scale of either sign: flip the sign
+/// so that det > 0, then the nearest rotation. @throws DegenerateGeometryError if det ≈ 0.
+Eigen::Matrix3d normalize_rotation(const Eigen::Matrix3d& M, const std::string& who);
+/// max_i |σ_i − 1| of M's singular values.
+double non_orthogonality(const Eigen::Matrix3d& M);
+
+/// Filters motions by angle; fills counts (total, used, skipped) and the mismatch statistics.
+struct MotionSet {
+  std::vector<Motion> motions;
+  std::vector<int> index;
+  PairCounts counts;
+};
+MotionSet select_motions(std::vector<Motion> all, double min_rotation_deg, double max_rotation_deg);
+
+/// Rotation system of the motions of A (see RotationSystem).
+RotationSystem rotation_system(const std::vector<Motion>& motions, double min_axis_spread_deg);
+
+/// @throws DegenerateGeometryError when rank < 2, with the counts, rank and motion to add.
+void require_determined(const RotationSystem& rs, const PairCounts& counts, double min_rotation_deg,
+                        double max_rotation_deg, const std::string& who, const std::string& frame);
+/// @throws std::invalid_argument when the median angle mismatch exceeds the limit.
+void require_consistent_angles(const PairCounts& counts, double max_mismatch_deg, double max_screw_mm,
+                               const std::string& who, const std::string& hint);
+void check_refine_options(const RefineOptions& refine);
+void check_angles(double min_rotation_deg, double max_rotation_deg, double min_axis_spread_deg,
+                  double max_mismatch_deg, double max_screw_mm, double rigidity_tolerance);
+
+/// The closed-form AX = XB solvers on prepared motions (at least 2, rank >= 2).
+Eigen::Isometry3d axxb_closed_form(AxxbMethod method, const std::vector<Motion>& motions);
+
+struct AxzbEstimate {
+  Eigen::Isometry3d X = Eigen::Isometry3d::Identity();
+  Eigen::Isometry3d Z = Eigen::Isometry3d::Identity();
+  Eigen::Matrix<double, 3, 4> raw_x = Eigen::Matrix<double, 3, 4>::Zero();
+  Eigen::Matrix<double, 3, 4> raw_z = Eigen::Matrix<double, 3, 4>::Zero();
+};
+/// The closed-form AX = ZB solvers on poses (N >= 3).
+AxzbEstimate axzb_closed_form(AxzbMethod method, const Poses& A, const Poses& B);
+/// Translations of X and Z minimising Σ ‖R_Ai t_X + t_Ai − R_Z t_Bi − t_Z‖² for fixed rotations.
+void solve_axzb_translations(const Poses& A, const Poses& B, const Eigen::Matrix3d& Rx, const Eigen::Matrix3d& Rz,
+                             Eigen::Vector3d& tx, Eigen::Vector3d& tz);
+
+/// Motions of all pose pairs i < j: A_j⁻¹ A_i and B'_j B'_i⁻¹ (as OpenCV), or consecutive ones.
+std::vector<Motion> pose_pair_motions(const Poses& A, const Poses& B_inverse_side, bool consecutive);
+
+/// Given X, the Z minimising Σ ‖t(P_i) − t(Z C_i)‖² + (s²/2)‖R(P_i) − R(Z C_i)‖²_F (P_i fixed).
+Eigen::Isometry3d fit_left_side(const Poses& P, const Poses& C, double rotation_scale_mm);
+
+/// Ceres refinements (handeye.cpp). Pose chains: P_i = A_i X C_i against Q_i = Z D_i.
+void refine_pose_chain(const Poses& A, const Poses& C, const Poses& D, Eigen::Isometry3d& X, Eigen::Isometry3d& Z,
+                       const RefineOptions& options);
+/// Motions: A_k X against X B_k.
+void refine_motions(const std::vector<Motion>& motions, Eigen::Isometry3d& X, const RefineOptions& options);
+
+/// Angle (rad) and translation norm (mm) of Q⁻¹ P.
+void discrepancy(const Eigen::Isometry3d& P, const Eigen::Isometry3d& Q, double& angle_rad, double& distance_mm);
+
+}  // namespace gbec::detail
