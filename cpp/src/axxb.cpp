@@ -338,6 +338,7 @@ Eigen::Isometry3d andreff1999(const std::vector<Motion>& motions) {
   using Mat12 = Eigen::Matrix<double, 12, 12>;
   using Vec12 = Eigen::Matrix<double, 12, 1>;
   Eigen::Matrix<double, 9, 9> K = Eigen::Matrix<double, 9, 9>::Zero();  // Σ R_a ⊗ R_b
+  Eigen::Matrix<double, 9, 9> KK = Eigen::Matrix<double, 9, 9>::Zero();  // Σ (R_a ⊗ R_b)ᵀ(R_a ⊗ R_b)
   Eigen::Matrix3d TT = Eigen::Matrix3d::Zero();                          // Σ t_b t_bᵀ
   Eigen::Matrix<double, 9, 3> Nrt = Eigen::Matrix<double, 9, 3>::Zero();
   Eigen::Matrix3d Ntt = Eigen::Matrix3d::Zero();
@@ -347,6 +348,11 @@ Eigen::Isometry3d andreff1999(const std::vector<Motion>& motions) {
     for (int i = 0; i < 3; ++i)
       for (int j = 0; j < 3; ++j) K.block<3, 3>(3 * i, 3 * j).noalias() += m.Ra(i, j) * m.Rb;
     TT.noalias() += m.tb * m.tb.transpose();
+    // (R_a ⊗ R_b)ᵀ(R_a ⊗ R_b) = R_aᵀR_a ⊗ R_bᵀR_b: I for exact rotations, kept for inputs within the
+    // rigidity tolerance so that the normal equations are those of the stated least squares.
+    const Eigen::Matrix3d Ma = m.Ra.transpose() * m.Ra, Mb = m.Rb.transpose() * m.Rb;
+    for (int i = 0; i < 3; ++i)
+      for (int j = 0; j < 3; ++j) KK.block<3, 3>(3 * i, 3 * j).noalias() += Ma(i, j) * Mb;
     const Eigen::Matrix3d C = Eigen::Matrix3d::Identity() - m.Ra;
     for (int i = 0; i < 3; ++i) {
       Nrt.block<3, 3>(3 * i, 0).noalias() += m.tb * C.row(i);
@@ -357,7 +363,7 @@ Eigen::Isometry3d andreff1999(const std::vector<Motion>& motions) {
   }
   const double n = static_cast<double>(motions.size());
   Mat12 N = Mat12::Zero();
-  N.topLeftCorner<9, 9>() = 2.0 * n * Eigen::Matrix<double, 9, 9>::Identity() - K - K.transpose();
+  N.topLeftCorner<9, 9>() = n * Eigen::Matrix<double, 9, 9>::Identity() - K - K.transpose() + KK;
   for (int i = 0; i < 3; ++i) N.block<3, 3>(3 * i, 3 * i) += TT;
   N.topRightCorner<9, 3>() = Nrt;
   N.bottomLeftCorner<3, 9>() = Nrt.transpose();

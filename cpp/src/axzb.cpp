@@ -4,6 +4,7 @@
 
 #include <Eigen/Cholesky>
 #include <Eigen/Eigenvalues>
+#include <Eigen/SVD>
 #include <cmath>
 #include <sstream>
 
@@ -50,9 +51,9 @@ AxzbEstimate shah2013(const Poses& A, const Poses& B) {
     for (int r = 0; r < 3; ++r)
       for (int c = 0; c < 3; ++c) K.block<3, 3>(3 * r, 3 * c).noalias() += Rb(r, c) * Ra;
   }
-  Eigen::SelfAdjointEigenSolver<Mat9> eig(K.transpose() * K);
-  const Eigen::Matrix<double, 9, 1> v = eig.eigenvectors().col(8);
-  const Eigen::Matrix<double, 9, 1> u = (K * v).normalized();
+  Eigen::JacobiSVD<Mat9> svd(K, Eigen::ComputeFullU | Eigen::ComputeFullV);
+  const Eigen::Matrix<double, 9, 1> v = svd.matrixV().col(0);
+  const Eigen::Matrix<double, 9, 1> u = svd.matrixU().col(0);
   const Eigen::Map<const Eigen::Matrix3d> Mx(v.data()), Mz(u.data());  // column-major reshape
   AxzbEstimate e;
   const Eigen::Matrix3d Rx = normalize_rotation(Mx, "shah2013"), Rz = normalize_rotation(Mz, "shah2013");
@@ -72,13 +73,34 @@ AxzbEstimate shah2013(const Poses& A, const Poses& B) {
 //   (R_A ⊗ I) vec(R_X) − (I ⊗ R_Bᵀ) vec(R_Z) = 0,   (I ⊗ t_Bᵀ) vec(R_Z) − R_A t_X + t_Z = t_A,
 // 12 equations per pose in 24 unknowns [vec R_X, vec R_Z, t_X, t_Z], least squares via the 24x24
 // normal equations (Jacobi-scaled LDLT).
+// The 12 rows of pose i of the Li / QR24 system.
+void rows24(const Eigen::Isometry3d& A, const Eigen::Isometry3d& B, Eigen::Matrix<double, 12, 24>& M,
+            Eigen::Matrix<double, 12, 1>& b) {
+  const Eigen::Matrix3d Ra = A.linear(), Rb = B.linear();
+  const Eigen::Vector3d tb = B.translation();
+  M.setZero();
+  for (int r = 0; r < 3; ++r) {
+    for (int c = 0; c < 3; ++c) {
+      M.block<3, 3>(3 * r, 3 * c) = Ra(r, c) * Eigen::Matrix3d::Identity();  // R_A ⊗ I
+      M(3 * r + c, 9 + 3 * r + 0) = -Rb(0, c);                                // −(I ⊗ R_Bᵀ)
+      M(3 * r + c, 9 + 3 * r + 1) = -Rb(1, c);
+      M(3 * r + c, 9 + 3 * r + 2) = -Rb(2, c);
+    }
+    M.block<1, 3>(9 + r, 9 + 3 * r) = tb.transpose();  // I ⊗ t_Bᵀ
+  }
+  M.block<3, 3>(9, 18) = -Ra;
+  M.block<3, 3>(9, 21).setIdentity();
+  b.setZero();
+  b.tail<3>() = A.translation();
+}
+
 Eigen::Matrix<double, 24, 1> linear24(const Poses& A, const Poses& B, const char* who) {
   using Mat9 = Eigen::Matrix<double, 9, 9>;
   Mat9 Kxz = Mat9::Zero();  // Σ R_Aᵀ ⊗ R_Bᵀ
   Eigen::Matrix3d TT = Eigen::Matrix3d::Zero();
   Eigen::Matrix<double, 9, 3> Nz_tx = Eigen::Matrix<double, 9, 3>::Zero();
   Eigen::Matrix<double, 9, 3> Nz_tz = Eigen::Matrix<double, 9, 3>::Zero();
-  Eigen::Matrix3d SRa = Eigen::Matrix3d::Zero();
+  Eigen::Matrix3d SRa = Eigen::Matrix3d::Zero(), SRaRa = Eigen::Matrix3d::Zero();
   Eigen::Matrix<double, 9, 1> rz = Eigen::Matrix<double, 9, 1>::Zero();
   Eigen::Vector3d rtx = Eigen::Vector3d::Zero(), rtz = Eigen::Vector3d::Zero();
   for (std::size_t i = 0; i < A.size(); ++i) {
@@ -86,7 +108,9 @@ Eigen::Matrix<double, 24, 1> linear24(const Poses& A, const Poses& B, const char
     const Eigen::Vector3d ta = A[i].translation(), tb = B[i].translation();
     for (int r = 0; r < 3; ++r)
       for (int c = 0; c < 3; ++c) Kxz.block<3, 3>(3 * r, 3 * c).noalias() += Ra(c, r) * Rb.transpose();
-    TT.noalias() += tb * tb.transpose();
+    // The B side need not be orthonormal (QR24 models a non-orthogonal tracker): keep R_B R_Bᵀ.
+    TT.noalias() += tb * tb.transpose() + Rb * Rb.transpose();
+    SRaRa.noalias() += Ra.transpose() * Ra;
     for (int r = 0; r < 3; ++r) {
       Nz_tx.block<3, 3>(3 * r, 0).noalias() -= tb * Ra.row(r);
       Nz_tz.block<3, 1>(3 * r, r) += tb;
@@ -98,17 +122,16 @@ Eigen::Matrix<double, 24, 1> linear24(const Poses& A, const Poses& B, const char
   }
   const double n = static_cast<double>(A.size());
   Eigen::Matrix<double, 24, 24> N = Eigen::Matrix<double, 24, 24>::Zero();
-  N.block<9, 9>(0, 0).setIdentity();
-  N.block<9, 9>(0, 0) *= n;
+  for (int r = 0; r < 3; ++r)
+    for (int c = 0; c < 3; ++c) N.block<3, 3>(3 * r, 3 * c) = SRaRa(r, c) * Eigen::Matrix3d::Identity();
   N.block<9, 9>(0, 9) = -Kxz;
   N.block<9, 9>(9, 0) = -Kxz.transpose();
-  N.block<9, 9>(9, 9) = n * Mat9::Identity();
-  for (int r = 0; r < 3; ++r) N.block<3, 3>(9 + 3 * r, 9 + 3 * r) += TT;
+  for (int r = 0; r < 3; ++r) N.block<3, 3>(9 + 3 * r, 9 + 3 * r) = TT;
   N.block<9, 3>(9, 18) = Nz_tx;
   N.block<3, 9>(18, 9) = Nz_tx.transpose();
   N.block<9, 3>(9, 21) = Nz_tz;
   N.block<3, 9>(21, 9) = Nz_tz.transpose();
-  N.block<3, 3>(18, 18) = n * Eigen::Matrix3d::Identity();
+  N.block<3, 3>(18, 18) = SRaRa;
   N.block<3, 3>(18, 21) = -SRa.transpose();
   N.block<3, 3>(21, 18) = -SRa;
   N.block<3, 3>(21, 21) = n * Eigen::Matrix3d::Identity();
@@ -116,7 +139,19 @@ Eigen::Matrix<double, 24, 1> linear24(const Poses& A, const Poses& B, const char
   r.segment<9>(9) = rz;
   r.segment<3>(18) = rtx;
   r.segment<3>(21) = rtz;
-  return solve_normal_axzb<24>(N, r, who);
+  Eigen::Matrix<double, 24, 1> x = solve_normal_axzb<24>(N, r, who);
+  // One step of iterative refinement on the 12N x 24 system itself: the normal equations square its
+  // condition number (translations in mm next to rotation entries), the correction restores the digits.
+  Eigen::Matrix<double, 24, 1> g = Eigen::Matrix<double, 24, 1>::Zero();
+  Eigen::Matrix<double, 12, 24> Ai;
+  Eigen::Matrix<double, 12, 1> bi;
+  for (std::size_t i = 0; i < A.size(); ++i) {
+    rows24(A[i], B[i], Ai, bi);
+    g.noalias() += Ai.transpose() * (bi - Ai * x);
+  }
+  x += solve_normal_axzb<24>(N, g, who);
+  (void)n;
+  return x;
 }
 
 Eigen::Matrix3d row_major(const Eigen::Matrix<double, 24, 1>& x, int offset) {
@@ -152,17 +187,18 @@ AxzbEstimate li2010(const Poses& A, const Poses& B, bool reestimate_translations
 void solve_axzb_translations(const Poses& A, const Poses& B, const Eigen::Matrix3d& Rx, const Eigen::Matrix3d& Rz,
                              Eigen::Vector3d& tx, Eigen::Vector3d& tz) {
   // Rows [R_Ai, −I] [t_X; t_Z] = R_Z t_Bi − t_Ai.
-  Eigen::Matrix3d SRa = Eigen::Matrix3d::Zero();
+  Eigen::Matrix3d SRa = Eigen::Matrix3d::Zero(), SRaRa = Eigen::Matrix3d::Zero();
   Eigen::Matrix<double, 6, 1> r = Eigen::Matrix<double, 6, 1>::Zero();
   for (std::size_t i = 0; i < A.size(); ++i) {
     const Eigen::Vector3d d = Rz * B[i].translation() - A[i].translation();
     SRa += A[i].linear();
+    SRaRa.noalias() += A[i].linear().transpose() * A[i].linear();
     r.head<3>().noalias() += A[i].linear().transpose() * d;
     r.tail<3>() -= d;
   }
   const double n = static_cast<double>(A.size());
   Eigen::Matrix<double, 6, 6> N;
-  N << n * Eigen::Matrix3d::Identity(), -SRa.transpose(), -SRa, n * Eigen::Matrix3d::Identity();
+  N << SRaRa, -SRa.transpose(), -SRa, n * Eigen::Matrix3d::Identity();
   const Eigen::Matrix<double, 6, 1> y = solve_normal_axzb<6>(N, r, "translations of X and Z");
   (void)Rx;
   tx = y.head<3>();

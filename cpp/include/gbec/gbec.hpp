@@ -3,6 +3,7 @@
 /// Convenience header: the whole public C++ API of gbec.
 #include <gbec/calibration.hpp>
 #include <gbec/errors.hpp>
+#include <gbec/handeye.hpp>
 #include <gbec/line_fit.hpp>
 #include <gbec/pivot.hpp>
 #include <gbec/registration.hpp>
