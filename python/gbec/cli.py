@@ -34,8 +34,12 @@ def _format_matrix(T: np.ndarray) -> str:
     return "\n".join("  [" + "  ".join(f"{v:11.5f}" for v in row) + "]" for row in T)
 
 
-def print_calibration(result: gbec.CalibrationResult, out=sys.stdout) -> None:
-    """Human-readable report of a calibration: transform, residuals, line errors, FLE (mm)."""
+def print_calibration(result: gbec.CalibrationResult, out=None) -> None:
+    """Human-readable report of a calibration: transform, residuals, line errors, FLE (mm).
+
+    ``out`` defaults to the current ``sys.stdout`` (looked up at call time, not import time).
+    """
+    out = sys.stdout if out is None else out
     p = lambda *a: print(*a, file=out)  # noqa: E731
     p(f"method: {result.method}   pairs: {result.num_pairs}   FRE: {result.fre:.4f} mm")
     p("T_eff_marker (maps marker coordinates to end-effector coordinates, mm):")
@@ -168,7 +172,7 @@ def _cmd_info(args: argparse.Namespace) -> int:
     if args.json:
         _print_json({"file": args.file, "format": fmt, "units": units, "tools": tools})
         return EXIT_OK
-    print(f"{args.file}: {fmt}, positions in {units} (reported in mm), {len(tools)} tool(s)")
+    print(f"{args.file}: {fmt}, file units {units} (shown in mm), {len(tools)} tool(s)")
     print(f"{'tool':<20}{'frames':>8}{'valid':>8}{'missing':>9}{'rate Hz':>9}  states")
     for t in tools:
         rate = f"{t['rate_hz']:.1f}" if t["rate_hz"] else "-"

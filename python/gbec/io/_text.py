@@ -33,11 +33,11 @@ def read_text(path: str | os.PathLike, what: str = "tracker file") -> str:
 
 
 def csv_rows(
-    text: str, progress: ProgressFn | None = None, skip_comments: bool = False
+    text: str, progress: ProgressFn | None = None, skip_comments: bool = False, drop_trailing_empty: bool = False
 ) -> tuple[list[list[str]], list[int]]:
     """Rows of stripped fields and their 1-based line numbers; blank lines are skipped.
 
-    A trailing empty field (a line ending in a comma) is dropped.
+    With ``drop_trailing_empty`` one trailing empty field (a line ending in a comma) is dropped.
     """
     lines = text.splitlines()
     rows: list[list[str]] = []
@@ -51,7 +51,7 @@ def csv_rows(
             continue
         if skip_comments and row[0].lstrip().startswith("#"):
             continue
-        if len(row) > 1 and not row[-1].strip():
+        if drop_trailing_empty and len(row) > 1 and not row[-1].strip():
             row = row[:-1]
         rows.append([f.strip() for f in row])
         numbers.append(i + 1)

@@ -122,7 +122,7 @@ def read_ndi_track(
     """
     spath = str(path)
     text = read_text(path) if text is None else text
-    rows, lines = csv_rows(text, progress)
+    rows, lines = csv_rows(text, progress, drop_trailing_empty=True)
     if not rows:
         raise InputError(spath, "the tracker file is empty")
     header, hline = rows[0], lines[0]
