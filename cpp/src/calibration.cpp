@@ -356,9 +356,13 @@ CalibrationResult calibrate(const ToolModel& tool, const Digitization& digitizat
   const Eigen::Isometry3d& T = result.T_eff_marker;
   const Eigen::Isometry3d T_marker_eff = T.inverse();
 
-  // Robust σ of the final residuals, for the flags.
-  const Eigen::Matrix2Xd rl = detail::line_residuals(terms, T);
-  const Eigen::Matrix3Xd rp = detail::point_residuals(terms, T);
+  // Robust σ of the final residuals of every digitized feature (whether the method used it or
+  // not: every report carries its flags), for the flags.
+  detail::PoseTerms all;
+  for (std::size_t g = 0; g < lines.size(); ++g) detail::add_groove(all, *cads[g], *raw[g]);
+  for (std::size_t i = 0; i < lm_marker.size(); ++i) detail::add_landmark(all, lm_names[i], lm_marker[i], lm_eff[i]);
+  const Eigen::Matrix2Xd rl = detail::line_residuals(all, T);
+  const Eigen::Matrix3Xd rp = detail::point_residuals(all, T);
   if (rl.cols() > 0) result.sigma_mm = robust_sigma_mm(rl.reshaped());
   if (rp.cols() >= 3) result.landmark_sigma_mm = robust_sigma_mm(rp.reshaped());
   if (rl.cols() == 0) result.sigma_mm = result.landmark_sigma_mm;
@@ -419,7 +423,7 @@ CalibrationResult calibrate(const ToolModel& tool, const Digitization& digitizat
     // Arun's least squares is the maximum-likelihood estimate for isotropic FLE: its first-order
     // covariance is s²(JᵀJ)⁻¹ with the a-posteriori variance s² = Σ‖r‖²/(3N − 6).
     const double dof = 3.0 * static_cast<double>(lm_marker.size()) - 6.0;
-    const double s2 = rp.squaredNorm() / dof;
+    const double s2 = detail::point_residuals(terms, T).squaredNorm() / dof;
     const Matrix6d H = detail::information(terms, T, 0.0, 1.0, 0.0);
     Eigen::LDLT<Matrix6d> ldlt(H);
     if (ldlt.info() == Eigen::Success && ldlt.isPositive()) {

@@ -1,7 +1,11 @@
 // Bindings for registration, line fit, tool model and calibration.
 #include <gbec/calibration.hpp>
+#include <gbec/refinement.hpp>
 #include <gbec/registration.hpp>
 #include <gbec/tool_model.hpp>
+#include <gbec/uncertainty.hpp>
+
+#include <algorithm>
 
 #include "bindings.hpp"
 
@@ -13,6 +17,33 @@ py::dict line_fits(const CalibrationResult& r) {
   py::dict d;
   for (const auto& g : r.grooves) d[py::str(g.name)] = g.line;
   return d;
+}
+
+py::array_t<int> indices_to_array(const std::vector<int>& v) {
+  py::array_t<int> a(static_cast<py::ssize_t>(v.size()));
+  std::copy(v.begin(), v.end(), a.mutable_data());
+  return a;
+}
+
+Digitization digitization_from(const std::map<std::string, py::object>& grooves,
+                               const std::map<std::string, py::object>& landmarks) {
+  Digitization d;
+  for (const auto& [n, p] : grooves) d.grooves[n] = points_from_array(p, "groove '" + n + "' points");
+  for (const auto& [n, p] : landmarks) d.landmarks[n] = point_from_array(p, "landmark '" + n + "'");
+  return d;
+}
+
+RobustOptions robust_options_from(const std::string& loss, double loss_scale, const py::object& sigma_mm,
+                                  double outlier_threshold) {
+  RobustOptions o;
+  o.loss = robust_loss_from_string(loss);
+  o.loss_scale = loss_scale;
+  o.sigma_mm = sigma_mm.is_none() ? 0.0 : sigma_mm.cast<double>();
+  if (!sigma_mm.is_none() && !(o.sigma_mm > 0.0)) {
+    throw std::invalid_argument("sigma_mm must be > 0, or None to estimate it; got " + std::to_string(o.sigma_mm));
+  }
+  o.outlier_threshold = outlier_threshold;
+  return o;
 }
 
 GrooveOrientation orientation_from_string(const std::string& s) {
@@ -59,10 +90,27 @@ void bind_core(py::module_& m) {
                              "(t_min, t_max): extreme along-line coordinates, mm.")
       .def_property_readonly("length", &LineFit::extent_mm, "t_max - t_min, mm.")
       .def_readonly("singular_values", &LineFit::singular_values_mm, "(3,) of the centred points, mm.")
+      .def_readonly("weights", &LineFit::weights,
+                    "(N,) weights of the final fit: the given ones (fit_line) or the IRLS weights (robust fit).")
+      .def_readonly("sigma", &LineFit::sigma_mm, "Robust per-axis sigma (MAD) of the perpendicular residuals, mm.")
+      .def_property_readonly("outliers", [](const LineFit& f) { return indices_to_array(f.outliers); },
+                             "(K,) indices of points beyond outlier_threshold robust sigma (robust fit only).")
       .def("point_at", &LineFit::point_at, py::arg("t"), "Point centroid + t * direction, mm.")
       .def("__repr__", [](const LineFit& f) {
         return "LineFit(rms=" + std::to_string(f.rms_mm) + " mm, length=" + std::to_string(f.extent_mm()) + " mm)";
       });
+
+  m.def(
+      "fit_line_robust",
+      [](const py::object& points, const std::string& loss, double loss_scale, const py::object& sigma_mm,
+         double outlier_threshold) {
+        const Eigen::Matrix3Xd p = points_from_array(points, "points");
+        const RobustOptions o = robust_options_from(loss, loss_scale, sigma_mm, outlier_threshold);
+        py::gil_scoped_release release;
+        return fit_line_robust(p, o);
+      },
+      py::arg("points"), py::arg("loss") = "huber", py::arg("loss_scale") = 2.0, py::arg("sigma_mm") = py::none(),
+      py::arg("outlier_threshold") = 3.0);
 
   m.def(
       "fit_line",
@@ -118,7 +166,62 @@ void bind_core(py::module_& m) {
       .def_readonly("reversed", &GrooveReport::reversed, "The trace was paired end-to-start.")
       .def_readonly("residual", &GrooveReport::residual_mm, "Mean residual over the sampled pairs, mm.")
       .def_readonly("fle_before", &GrooveReport::fle_before_mm, "RMS distance of raw points to the CAD line, mm.")
-      .def_readonly("fle_after", &GrooveReport::fle_after_mm, "Same for their projections on the fitted line, mm.");
+      .def_readonly("fle_after", &GrooveReport::fle_after_mm, "Same for their projections on the fitted line, mm.")
+      .def_readonly("distances", &GrooveReport::distances_mm,
+                    "(N,) distance of each point to the CAD groove line under T_eff_marker, mm.")
+      .def_readonly("weights", &GrooveReport::weights, "(N,) robust weights in (0, 1].")
+      .def_property_readonly("outliers", [](const GrooveReport& g) { return indices_to_array(g.outliers); },
+                             "(K,) indices of the flagged points.");
+
+  py::class_<LandmarkReport>(m, "LandmarkReport", "Per-landmark calibration report (mm).")
+      .def_readonly("name", &LandmarkReport::name)
+      .def_readonly("residual", &LandmarkReport::residual_mm, "||T_eff_marker @ digitized - cad||, mm.")
+      .def_readonly("cad", &LandmarkReport::cad_mm, "(3,) CAD position, end-effector frame, mm.")
+      .def_readonly("weight", &LandmarkReport::weight, "Robust weight in (0, 1].")
+      .def_readonly("outlier", &LandmarkReport::outlier, "Flagged as an outlier.");
+
+  py::class_<Observability>(m, "Observability",
+                            "Which pose directions the features constrain (information matrix of the "
+                            "point-to-line / point-to-point problem).")
+      .def_readonly("eigenvalues", &Observability::eigenvalues,
+                    "(6,) ascending eigenvalues of J^T J in (L*dtheta, dc), unit weights: effective numbers of "
+                    "point measurements per direction.")
+      .def_readonly("eigenvectors", &Observability::eigenvectors, "(6, 6) columns, same order.")
+      .def_readonly("centre", &Observability::centre_mm, "(3,) centroid of the features, end-effector frame, mm.")
+      .def_readonly("length_scale", &Observability::length_scale_mm, "L: RMS distance of the features from it, mm.")
+      .def_readonly("tolerance", &Observability::tolerance, "Relative eigenvalue below which a direction is free.")
+      .def_readonly("rank", &Observability::rank, "Constrained directions (6 = fully observable).")
+      .def_property_readonly("observable", &Observability::observable)
+      .def_readonly("free_directions", &Observability::free_directions,
+                    "The unconstrained directions in words (end-effector frame).")
+      .def_property_readonly(
+          "free_twists",
+          [](const Observability& o) {
+            py::array_t<double> a({static_cast<py::ssize_t>(o.free_twists.size()), py::ssize_t{6}});
+            auto v = a.mutable_unchecked<2>();
+            for (std::size_t i = 0; i < o.free_twists.size(); ++i)
+              for (int j = 0; j < 6; ++j) v(static_cast<py::ssize_t>(i), j) = o.free_twists[i][j];
+            return a;
+          },
+          "(K, 6) free directions as twists [omega (rad), v (mm)]: a point x of the end-effector frame moves "
+          "by omega x x + v.")
+      .def_property_readonly("summary", &Observability::summary)
+      .def("__repr__", [](const Observability& o) { return "Observability(" + o.summary() + ")"; });
+
+  py::class_<RefinementSummary>(m, "RefinementSummary", "How the refine method's minimisation went.")
+      .def_readonly("iterations", &RefinementSummary::iterations)
+      .def_readonly("converged", &RefinementSummary::converged)
+      .def_readonly("initial_cost", &RefinementSummary::initial_cost)
+      .def_readonly("final_cost", &RefinementSummary::final_cost)
+      .def_property_readonly("loss", [](const RefinementSummary& r) { return to_string(r.loss); })
+      .def_readonly("loss_scale_mm", &RefinementSummary::loss_scale_mm)
+      .def_readonly("sigma_mm", &RefinementSummary::start_sigma_mm, "sigma used to normalise the residuals, mm.")
+      .def_readonly("rotation_change_deg", &RefinementSummary::rotation_change_deg)
+      .def_readonly("translation_change_mm", &RefinementSummary::translation_change_mm)
+      .def("__repr__", [](const RefinementSummary& r) {
+        return "RefinementSummary(iterations=" + std::to_string(r.iterations) +
+               ", converged=" + (r.converged ? "True" : "False") + ")";
+      });
 
   py::class_<CalibrationResult>(m, "CalibrationResult", "Result of gbec.calibrate.")
       .def_property_readonly(
@@ -156,25 +259,133 @@ void bind_core(py::module_& m) {
       .def_readonly("fle_before", &CalibrationResult::fle_before_mm,
                     "RMS distance of all groove points to the CAD grooves in the marker frame, mm (None without grooves).")
       .def_readonly("fle_after", &CalibrationResult::fle_after_mm,
-                    "Same after projecting the points on their fitted lines, mm (None without grooves).");
+                    "Same after projecting the points on their fitted lines, mm (None without grooves).")
+      .def_readonly("landmarks", &CalibrationResult::landmarks, "list[LandmarkReport], one per digitized landmark.")
+      .def_property_readonly(
+          "covariance",
+          [](const CalibrationResult& r) -> py::object {
+            if (!r.covariance) return py::none();
+            return py::cast(Eigen::MatrixXd(*r.covariance));
+          },
+          "(6, 6) covariance of T_eff_marker, order [rx, ry, rz (rad), tx, ty, tz (mm)], R = Exp(r) @ R_hat "
+          "(left perturbation about the end-effector axes), t = t_hat + dt; None for grooves/combined.")
+      .def_property_readonly(
+          "std_rotation_deg",
+          [](const CalibrationResult& r) -> py::object {
+            if (!r.covariance) return py::none();
+            return py::cast(Eigen::VectorXd(r.std_rotation_deg()));
+          },
+          "(3,) 1-sigma rotation about the end-effector x/y/z axes, deg (None without covariance).")
+      .def_property_readonly(
+          "std_translation_mm",
+          [](const CalibrationResult& r) -> py::object {
+            if (!r.covariance) return py::none();
+            return py::cast(Eigen::VectorXd(r.std_translation_mm()));
+          },
+          "(3,) 1-sigma translation along the end-effector x/y/z axes, mm (None without covariance).")
+      .def(
+          "predicted_tre",
+          [](const CalibrationResult& r, const py::object& point) {
+            return r.predicted_tre_mm(point_from_array(point, "point"));
+          },
+          py::arg("point"),
+          "Predicted RMS target registration error (mm) at a point of the end-effector frame (mm), first-order.")
+      .def(
+          "target_covariance",
+          [](const CalibrationResult& r, const py::object& point) {
+            const Eigen::Vector3d p = point_from_array(point, "point");
+            if (!r.covariance) r.predicted_tre_mm(p);  // throws the explanatory GbecError
+            return Eigen::Matrix3d(target_covariance(*r.covariance, r.T_eff_marker, p));
+          },
+          py::arg("point"), "(3, 3) covariance (mm^2) of the mapped point, end-effector frame.")
+      .def(
+          "fitzpatrick1998_tre",
+          [](const CalibrationResult& r, const py::object& point) {
+            return r.fitzpatrick1998_tre_mm(point_from_array(point, "point"));
+          },
+          py::arg("point"), "Fitzpatrick-West-Maurer 1998 TRE (mm) at a point (landmarks method only).")
+      .def_property_readonly(
+          "outliers",
+          [](const CalibrationResult& r) {
+            py::dict d;
+            for (const auto& g : r.grooves) d[py::str(g.name)] = indices_to_array(g.outliers);
+            for (const auto& l : r.landmarks) {
+              d[py::str(l.name)] = indices_to_array(l.outlier ? std::vector<int>{0} : std::vector<int>{});
+            }
+            return d;
+          },
+          "{feature: (K,) int indices of its flagged points}; a landmark is one point (index 0).")
+      .def_property_readonly(
+          "weights",
+          [](const CalibrationResult& r) {
+            py::dict d;
+            for (const auto& g : r.grooves) d[py::str(g.name)] = g.weights;
+            for (const auto& l : r.landmarks) d[py::str(l.name)] = Eigen::VectorXd::Constant(1, l.weight);
+            return d;
+          },
+          "{feature: (N,) robust weights}.")
+      .def_readonly("observability", &CalibrationResult::observability)
+      .def_readonly("sigma", &CalibrationResult::sigma_mm, "Robust per-axis sigma of the groove residuals, mm.")
+      .def_readonly("landmark_sigma", &CalibrationResult::landmark_sigma_mm,
+                    "Robust per-axis sigma of the landmark residuals, mm (0 with fewer than 3 landmarks).")
+      .def_readonly("refinement", &CalibrationResult::refinement, "RefinementSummary (refine only) or None.");
+
+  m.def(
+      "analyse_observability",
+      [](const ToolModel& tool, const std::map<std::string, py::object>& grooves,
+         const std::map<std::string, py::object>& landmarks, const py::object& T_eff_marker, double tolerance) {
+        const Digitization d = digitization_from(grooves, landmarks);
+        const Eigen::Isometry3d T = isometry_from_array(T_eff_marker, "T_eff_marker");
+        py::gil_scoped_release release;
+        return analyse_observability(tool, d, T, tolerance);
+      },
+      py::arg("tool"), py::arg("grooves"), py::arg("landmarks"), py::arg("T_eff_marker"), py::arg("tolerance") = 1e-8);
+
+  m.def(
+      "fitzpatrick1998_tre",
+      [](const py::object& fiducials, double fle_rms, const py::object& target) {
+        return fitzpatrick1998_tre_mm(points_from_array(fiducials, "fiducials"), fle_rms,
+                                      point_from_array(target, "target"));
+      },
+      py::arg("fiducials"), py::arg("fle_rms"), py::arg("target"));
 
   m.def(
       "calibrate",
       [](const ToolModel& tool, const std::map<std::string, py::object>& grooves,
          const std::map<std::string, py::object>& landmarks, const std::string& method, int samples_per_groove,
-         const std::string& orientation) {
-        Digitization d;
-        for (const auto& [n, p] : grooves) d.grooves[n] = points_from_array(p, "groove '" + n + "' points");
-        for (const auto& [n, p] : landmarks) d.landmarks[n] = point_from_array(p, "landmark '" + n + "'");
+         const std::string& orientation, bool robust, const std::string& loss, double loss_scale,
+         const py::object& sigma_mm, double outlier_threshold, const py::object& landmark_sigma_mm,
+         const py::object& endpoint_sigma_mm, const py::object& initial_T_eff_marker, double observability_tolerance,
+         int max_iterations) {
+        const Digitization d = digitization_from(grooves, landmarks);
         CalibrationOptions opt;
         opt.method = calibration_method_from_string(method);
         opt.samples_per_groove = samples_per_groove;
         opt.orientation = orientation_from_string(orientation);
+        opt.robust = robust;
+        opt.robust_options = robust_options_from(loss, loss_scale, sigma_mm, outlier_threshold);
+        auto positive_or_none = [](const py::object& v, const std::string& what) {
+          if (v.is_none()) return 0.0;
+          const double x = v.cast<double>();
+          if (!(x > 0.0)) throw std::invalid_argument(what + " must be > 0, or None; got " + std::to_string(x));
+          return x;
+        };
+        opt.refinement.landmark_sigma_mm = positive_or_none(landmark_sigma_mm, "landmark_sigma_mm");
+        opt.refinement.endpoint_sigma_mm = positive_or_none(endpoint_sigma_mm, "endpoint_sigma_mm");
+        if (!initial_T_eff_marker.is_none()) {
+          opt.refinement.initial_T_eff_marker = isometry_from_array(initial_T_eff_marker, "initial_T_eff_marker");
+        }
+        opt.refinement.observability_tolerance = observability_tolerance;
+        opt.refinement.max_iterations = max_iterations;
         py::gil_scoped_release release;
         return calibrate(tool, d, opt);
       },
       py::arg("tool"), py::arg("grooves"), py::arg("landmarks"), py::arg("method"), py::arg("samples_per_groove"),
-      py::arg("orientation"));
+      py::arg("orientation"), py::kw_only(), py::arg("robust") = false, py::arg("loss") = "huber",
+      py::arg("loss_scale") = 2.0, py::arg("sigma_mm") = py::none(), py::arg("outlier_threshold") = 3.0,
+      py::arg("landmark_sigma_mm") = py::none(), py::arg("endpoint_sigma_mm") = py::none(),
+      py::arg("initial_T_eff_marker") = py::none(), py::arg("observability_tolerance") = 1e-8,
+      py::arg("max_iterations") = 100);
 }
 
 }  // namespace gbec::python

@@ -12,11 +12,26 @@ from gbec.tool import Tool
 
 CalibrationResult = _core.CalibrationResult
 GrooveReport = _core.GrooveReport
+LandmarkReport = _core.LandmarkReport
+Observability = _core.Observability
+RefinementSummary = _core.RefinementSummary
 
-METHODS = ("grooves", "landmarks", "combined")
+METHODS = ("grooves", "landmarks", "combined", "refine")
 ORIENTATIONS = ("digitization-order", "best-fit")
+LOSSES = ("huber", "cauchy", "none")
 
-__all__ = ["METHODS", "ORIENTATIONS", "CalibrationResult", "GrooveReport", "calibrate"]
+__all__ = [
+    "LOSSES",
+    "METHODS",
+    "ORIENTATIONS",
+    "CalibrationResult",
+    "GrooveReport",
+    "LandmarkReport",
+    "Observability",
+    "RefinementSummary",
+    "analyse_observability",
+    "calibrate",
+]
 
 
 def calibrate(
@@ -26,6 +41,17 @@ def calibrate(
     method: str = "grooves",
     samples_per_groove: int = 10,
     orientation: str = "digitization-order",
+    *,
+    robust: bool = False,
+    loss: str = "huber",
+    loss_scale: float = 2.0,
+    sigma_mm: float | None = None,
+    outlier_threshold: float = 3.0,
+    landmark_sigma_mm: float | None = None,
+    endpoint_sigma_mm: float | None = None,
+    initial_T_eff_marker: ArrayLike | None = None,
+    observability_tolerance: float = 1e-8,
+    max_iterations: int = 100,
 ) -> CalibrationResult:
     """Calibrate ``T_eff_marker`` from a probe digitization of the tool's grooves and landmarks.
 
@@ -41,6 +67,19 @@ def calibrate(
         Paired-point registration of digitized landmarks to the CAD landmarks (>= 3).
     ``"combined"``
         Landmarks and groove samples in one registration.
+    ``"refine"``
+        Starting from the closed-form result (combined, grooves or landmarks, whatever was
+        digitized; robust line fits), minimise with Ceres over ``T_eff_marker`` (rotation on
+        SO(3) as a unit quaternion)::
+
+            sum_grooves sum_points rho(d_perp(T p, CAD line)^2 / sigma^2)
+              + sum_landmarks rho(|T q - CAD landmark|^2 / sigma_l^2)
+
+        so every point counts for what it measures (its distance to the groove line): a trace
+        that stops short of a groove end does not shift the result, and probe slips are
+        down-weighted by the robust loss ``rho``. Refuses (``gbec.DegenerateGeometryError``)
+        geometries whose features leave a pose direction free, naming it, unless
+        ``endpoint_sigma_mm`` fixes it.
 
     Parameters
     ----------
@@ -50,12 +89,40 @@ def calibrate(
         Groove name -> probe-tip points in tracing order (N >= 2), marker frame, mm.
     landmarks : mapping of str to (3,) array_like, optional
         Landmark name -> touched point, marker frame, mm.
-    method : {"grooves", "landmarks", "combined"}
+    method : {"grooves", "landmarks", "combined", "refine"}
     samples_per_groove : int
         n >= 2 points per groove (paper: 10).
     orientation : {"digitization-order", "best-fit"}
         How a trace is paired with its CAD groove: the first points near the CAD start
         (default), or the per-groove directions that minimise the FRE.
+    robust : bool
+        Closed-form methods: fit the grooves by IRLS with ``loss`` instead of plain TLS, so a
+        slip neither tilts a line nor stretches its extent (refine always does).
+    loss : {"huber", "cauchy", "none"}
+        Robust loss of the refinement and the robust line fits; "none" is plain least squares.
+    loss_scale : float
+        The loss turns robust beyond ``loss_scale * sigma`` (default 2: 98 % efficiency on
+        Gaussian noise).
+    sigma_mm : float, optional
+        Per-axis noise of the digitized points, mm. Default: a robust MAD estimate from the
+        residual components of the starting fit.
+    outlier_threshold : float
+        Points farther than this many robust sigmas from their CAD line (landmarks: from their
+        CAD point) are listed in ``.outliers`` (default 3).
+    landmark_sigma_mm : float, optional
+        Per-axis noise of landmark touches (refine); default: the groove points' sigma.
+    endpoint_sigma_mm : float, optional
+        Refine: add weak constraints (this sigma, mm) tying each groove's two extreme points'
+        along-groove coordinates to the CAD start and end. Needed only when the grooves alone
+        leave a direction free (all parallel); they are biased by traces that stop short, so
+        keep them weak (several mm). Default: off.
+    initial_T_eff_marker : (4, 4) array_like, optional
+        Refine: start here instead of at the closed-form result.
+    observability_tolerance : float
+        A pose direction whose information eigenvalue is below this fraction of the largest
+        counts as unconstrained.
+    max_iterations : int
+        Refine: Levenberg-Marquardt iteration limit.
 
     Returns
     -------
@@ -63,16 +130,46 @@ def calibrate(
         ``.T_eff_marker`` (4, 4): maps marker-frame points into the end-effector frame,
         ``p_eff = T_eff_marker @ p_marker``, rotation orthonormal with det +1. Also ``.fre``,
         ``.groove_residuals`` (Fig. 8), ``.landmark_residuals``, ``.line_errors`` (Fig. 6),
-        ``.fle_before`` / ``.fle_after`` (§IV-A; None without grooves), ``.grooves`` reports,
-        all in mm.
+        ``.fle_before`` / ``.fle_after`` (§IV-A; None without grooves), ``.grooves`` and
+        ``.landmarks`` reports, all in mm, and:
+
+        ``.covariance``
+            (6, 6) covariance of ``T_eff_marker``, parameter order
+            ``[rx, ry, rz (rad), tx, ty, tz (mm)]`` with ``R = Exp([r]x) @ R_hat`` (a left
+            perturbation: rotations about the **end-effector** axes) and ``t = t_hat + dt``
+            (end-effector frame). Refine: robust sandwich estimate at the solution; landmarks:
+            ``s^2 (J^T J)^-1`` of the paired points (exact to first order for the least-squares
+            registration); grooves / combined: ``None`` (their sampled pairs are not
+            independent measurements, so no honest covariance exists; use refine).
+        ``.std_rotation_deg``, ``.std_translation_mm``
+            (3,) 1-sigma about / along the end-effector x, y, z axes (None without covariance).
+        ``.predicted_tre(point)``
+            RMS target registration error (mm) at a point of the end-effector frame (e.g. the
+            coil centre), first-order; raises ``gbec.GbecError`` without covariance.
+            ``.target_covariance(point)`` gives the (3, 3) covariance, and for the landmarks
+            method ``.fitzpatrick1998_tre(point)`` the Fitzpatrick-West-Maurer formula.
+        ``.outliers``, ``.weights``
+            ``{feature: (K,) flagged point indices}`` and ``{feature: (N,) robust weights}``
+            (refine: the loss weights at the solution; closed form: the line-fit weights,
+            ones unless ``robust``); a landmark is one point, index 0. Flags use the robust
+            sigma of the result's residuals (``.sigma``, ``.landmark_sigma``).
+        ``.observability``
+            :class:`Observability` of the features the method used: rank, eigenvalues, free
+            directions in words.
+        ``.refinement``
+            :class:`RefinementSummary` (refine only, else None).
 
     Raises
     ------
     ValueError
         Unknown feature names (the message lists the tool's), wrong shapes, non-finite values,
-        too few points or features for the method.
+        too few points or features for the method, invalid options.
     gbec.DegenerateGeometryError
-        The digitized features leave the transform undetermined (e.g. one groove alone).
+        The digitized features leave the transform undetermined (e.g. one groove alone; for
+        refine also all grooves parallel without ``endpoint_sigma_mm``); the message names the
+        free direction and what to add.
+    gbec.GbecError
+        The refinement's solver failed.
     """
     if not isinstance(tool, Tool):
         raise TypeError(f"tool must be a gbec.Tool, got {type(tool).__name__}")
@@ -80,6 +177,54 @@ def calibrate(
         raise ValueError(f"unknown method {method!r}; choose one of: {', '.join(METHODS)}")
     if orientation not in ORIENTATIONS:
         raise ValueError(f"unknown orientation {orientation!r}; choose one of: {', '.join(ORIENTATIONS)}")
+    if loss not in LOSSES:
+        raise ValueError(f"unknown loss {loss!r}; choose one of: {', '.join(LOSSES)}")
     g = {str(k): as_float_array(v, f"groove '{k}' points") for k, v in (grooves or {}).items()}
     lm = {str(k): as_float_array(v, f"landmark '{k}'") for k, v in (landmarks or {}).items()}
-    return _core.calibrate(tool._model, g, lm, method, int(samples_per_groove), orientation)
+    init = None if initial_T_eff_marker is None else as_float_array(initial_T_eff_marker, "initial_T_eff_marker")
+    return _core.calibrate(
+        tool._model, g, lm, method, int(samples_per_groove), orientation,
+        robust=bool(robust), loss=loss, loss_scale=float(loss_scale),
+        sigma_mm=None if sigma_mm is None else float(sigma_mm), outlier_threshold=float(outlier_threshold),
+        landmark_sigma_mm=None if landmark_sigma_mm is None else float(landmark_sigma_mm),
+        endpoint_sigma_mm=None if endpoint_sigma_mm is None else float(endpoint_sigma_mm),
+        initial_T_eff_marker=init, observability_tolerance=float(observability_tolerance),
+        max_iterations=int(max_iterations),
+    )
+
+
+def analyse_observability(
+    tool: Tool,
+    T_eff_marker: ArrayLike,
+    grooves: Mapping[str, ArrayLike] | None = None,
+    landmarks: Mapping[str, ArrayLike] | None = None,
+    tolerance: float = 1e-8,
+) -> Observability:
+    """Which pose directions a digitization constrains, as ``method="refine"`` checks it.
+
+    From the information matrix ``J^T J`` of every groove point's distance to its CAD line and
+    every landmark's distance to its CAD point at ``T_eff_marker`` (unit weights).
+
+    Parameters
+    ----------
+    tool : Tool
+    T_eff_marker : (4, 4) array_like
+        Pose at which to linearise (e.g. a calibration result), marker -> end-effector.
+    grooves, landmarks : mappings as for :func:`calibrate`, marker frame, mm.
+    tolerance : float
+        Relative eigenvalue below which a direction counts as free.
+
+    Returns
+    -------
+    Observability
+        ``.rank`` (6 = fully observable), ``.eigenvalues`` (6,) ascending (effective numbers of
+        point measurements per direction, rotation scaled by ``.length_scale`` mm about
+        ``.centre``), ``.free_directions`` in words (end-effector frame), ``.free_twists``.
+    """
+    if not isinstance(tool, Tool):
+        raise TypeError(f"tool must be a gbec.Tool, got {type(tool).__name__}")
+    g = {str(k): as_float_array(v, f"groove '{k}' points") for k, v in (grooves or {}).items()}
+    lm = {str(k): as_float_array(v, f"landmark '{k}'") for k, v in (landmarks or {}).items()}
+    return _core.analyse_observability(
+        tool._model, g, lm, as_float_array(T_eff_marker, "T_eff_marker"), float(tolerance)
+    )

@@ -55,6 +55,7 @@ def simulate_digitization(
     outlier_range_mm: tuple[float, float] = (2.0, 5.0),
     grooves: bool = True,
     landmarks: bool = True,
+    end_margin_mm: float = 0.0,
 ) -> tuple[Digitization, dict[str, np.ndarray]]:
     """Simulate a probe digitization of ``tool`` mounted at ``T_eff_marker``.
 
@@ -79,6 +80,9 @@ def simulate_digitization(
         Distance range of those gross errors from the true point, in a random direction, mm.
     grooves, landmarks : bool
         Which features to digitize.
+    end_margin_mm : float
+        The operator also stops this much further short of each groove's end (on top of
+        ``margin_mm``), mm: a trace that does not reach the end.
 
     Returns
     -------
@@ -92,9 +96,12 @@ def simulate_digitization(
     if grooves:
         for name, (a, b) in tool.grooves.items():
             length = float(np.linalg.norm(b - a))
-            if 2 * margin_mm >= length:
-                raise ValueError(f"margin {margin_mm} mm leaves nothing of groove '{name}' ({length:.1f} mm)")
-            s = (margin_mm + (length - 2 * margin_mm) * np.linspace(0.0, 1.0, points_per_groove)) / length
+            span = length - 2 * margin_mm - end_margin_mm
+            if span <= 0 or end_margin_mm < 0:
+                raise ValueError(
+                    f"margins {margin_mm} + {end_margin_mm} mm leave nothing of groove '{name}' ({length:.1f} mm)"
+                )
+            s = (margin_mm + span * np.linspace(0.0, 1.0, points_per_groove)) / length
             p_eff = a[None, :] + s[:, None] * (b - a)[None, :]
             p = p_eff @ T_marker_eff[:3, :3].T + T_marker_eff[:3, 3]
             p = p + rng.normal(scale=sigma_mm, size=p.shape) if sigma_mm > 0 else p

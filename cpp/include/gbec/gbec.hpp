@@ -6,6 +6,9 @@
 #include <gbec/handeye.hpp>
 #include <gbec/line_fit.hpp>
 #include <gbec/pivot.hpp>
+#include <gbec/refinement.hpp>
 #include <gbec/registration.hpp>
+#include <gbec/robust.hpp>
 #include <gbec/tool_model.hpp>
+#include <gbec/uncertainty.hpp>
 #include <gbec/version.hpp>
