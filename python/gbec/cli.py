@@ -237,7 +237,7 @@ def _cmd_pivot(args: argparse.Namespace) -> int:
     print(f"pivot (tracker frame): {p.pivot[0]:10.4f} {p.pivot[1]:10.4f} {p.pivot[2]:10.4f} mm")
     print(f"residual RMS {p.rms:.4f} mm, max {p.max:.4f} mm; rotation spread {p.rotation_spread_deg:.1f} deg "
           f"(largest rotation {p.max_rotation_deg:.1f} deg)")
-    print(f"use: --tip {p.tip[0]:.4f},{p.tip[1]:.4f},{p.tip[2]:.4f}")
+    print(f"use: --tip={p.tip[0]:.4f},{p.tip[1]:.4f},{p.tip[2]:.4f}")
     return EXIT_OK
 
 
@@ -551,9 +551,25 @@ def build_parser() -> argparse.ArgumentParser:
     return parser
 
 
+def _join_negative_values(argv: list[str]) -> list[str]:
+    """``--tip -0.5,1,150`` → ``--tip=-0.5,1,150``: argparse would take the value for an option."""
+    out: list[str] = []
+    i = 0
+    while i < len(argv):
+        a = argv[i]
+        if a in ("--tip",) and i + 1 < len(argv) and argv[i + 1].startswith("-") and (argv[i + 1][1:2].isdigit() or argv[i + 1][1:2] == "."):
+            out.append(f"{a}={argv[i + 1]}")
+            i += 2
+            continue
+        out.append(a)
+        i += 1
+    return out
+
+
 def main(argv: Sequence[str] | None = None) -> int:
     parser = build_parser()
-    args = parser.parse_args(argv)
+    argv = list(sys.argv[1:] if argv is None else argv)
+    args = parser.parse_args(_join_negative_values(argv))
     with warnings.catch_warnings(record=True) as caught:
         warnings.simplefilter("always", gbec.io.GbecWarning)
         try:

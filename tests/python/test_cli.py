@@ -260,3 +260,12 @@ def test_internal_error_exits_1_with_traceback(monkeypatch, capsys):
     assert main(["info", str(FIX / "ndi_track.csv")]) == 1
     err = capsys.readouterr().err
     assert "Traceback (most recent call last)" in err and "RuntimeError: simulated internal failure" in err
+
+
+def test_negative_tip_value_is_not_taken_for_an_option(recording, tmp_path):
+    d, T, tool = recording
+    out = tmp_path / "r.json"
+    tip = TIP + [-1.6, 0.0, 0.0]  # x = -0.8: "--tip -0.8,..." must parse as the tip
+    assert main(["calibrate", "--tool", TOOL, "--tracker", str(d / "trace.csv"), "--marker", "marker", "--probe", "probe",
+                 "--tip", ",".join(f"{v:.6f}" for v in tip), "-o", str(out)]) == 0
+    assert json.loads(out.read_text())["inputs"]["tip_mm"] == pytest.approx(tip.tolist())
