@@ -301,11 +301,23 @@ def _cmd_calibrate(args: argparse.Namespace) -> int:
 # -- handeye ---------------------------------------------------------------------------------
 
 
+def _handeye_module():
+    import importlib
+
+    try:
+        return importlib.import_module("gbec.handeye")
+    except ImportError:  # pragma: no cover - a build without the AX=XB solvers
+        return None
+
+
+_HANDEYE_OUTPUTS = {"marker-in-hand": ("T_eff_marker", "T_base_cam"), "camera-in-hand": ("T_eff_camera", "T_base_marker")}
+
+
 def _cmd_handeye(args: argparse.Namespace) -> int:
     outputs = args.output or []
     _check_outputs(outputs)
-    handeye = getattr(gbec, "handeye", None)
-    if handeye is None:  # pragma: no cover - until the AX=XB solvers land
+    mod = _handeye_module()
+    if mod is None:  # pragma: no cover
         raise GbecError("this gbec build has no hand-eye (AX=XB) solvers")
     robot = gbec.io.read_tracker(args.robot, format=args.robot_format, units=args.robot_units, progress=_Progress(args.robot))
     if len(robot) != 1 and args.robot_tool is None:
@@ -321,40 +333,49 @@ def _cmd_handeye(args: argparse.Namespace) -> int:
         )
     T_base_eff = rs.poses()[ir]
     T_cam_marker = ms.poses()[im]
-    kwargs: dict[str, Any] = {"setup": args.setup, "method": args.method}
-    if args.pairs is not None:
-        kwargs["pairs"] = args.pairs
-    if args.refine:
-        kwargs["refine"] = True
     try:
-        result = handeye(T_base_eff, T_cam_marker, **kwargs)
+        result = mod.handeye(T_base_eff, T_cam_marker, setup=args.setup, method=args.method, pairs=args.pairs,
+                             refine=args.refine)
     except (ValueError, GbecError) as e:
         if isinstance(e, InputError):
             raise
         raise InputError(args.tracker, f"hand-eye calibration failed: {e}") from None
+    name, world = _HANDEYE_OUTPUTS[args.setup]
     inputs = {
         "robot_file": args.robot, "tracker_file": args.tracker, "marker": ms.name, "stations": int(len(frames)),
-        "robot_dropped": int(rs.num_missing), "tracker_dropped": int(ms.num_missing), "setup": args.setup,
+        "station_frames": frames, "robot_dropped": int(rs.num_missing), "tracker_dropped": int(ms.num_missing),
+        "setup": args.setup, "pairs": args.pairs, "refine": bool(args.refine),
     }
-    T = getattr(result, "T_eff_marker", None)
-    if T is None:
-        raise GbecError(f"the hand-eye result has no T_eff_marker for setup {args.setup!r}")
-    _write_outputs(outputs, T, result, inputs)
-    d = gbec.io.result_to_dict(result, inputs)
-    for extra in ("T_base_cam", "T_cam_base", "T_eff_cam", "T_marker_base"):
-        v = getattr(result, extra, None)
+    T = np.asarray(getattr(result, name))
+    rendered = [(p, gbec.io.writers.render_output(p, T, result, inputs, name=name)) for p in outputs]
+    d = gbec.io.result_to_dict(result, inputs, T, name=name)
+    d["method"] = args.method
+    Tw = getattr(result, world, None)
+    if Tw is not None:
+        d[world] = np.asarray(Tw).tolist()
+    for key in ("rotation_residuals", "translation_residuals", "pairs_used", "pairs_total", "rotation_rank",
+                "axis_spread_deg", "refined"):
+        v = getattr(result, key, None)
         if v is not None:
-            d[extra] = np.asarray(v).tolist()
+            d[key] = gbec.io.writers._jsonable(v)
+    for p, data in rendered:
+        if gbec.io.writers.output_format(p) == "json":
+            data = (gbec.io.writers.dumps(d) + "\n").encode()
+        atomic_write(p, data)
     if args.json:
         _print_json(d)
         return EXIT_OK
-    print(f"hand-eye ({d.get('method', args.method)}, {args.setup}) from {len(frames)} stations")
-    print("T_eff_marker (maps marker coordinates to end-effector coordinates, mm):")
-    print(_format_matrix(np.asarray(T)))
-    for k in ("T_base_cam", "T_cam_base"):
-        if k in d:
-            print(f"{k}:")
-            print(_format_matrix(np.asarray(d[k])))
+    rres = np.degrees(np.asarray(getattr(result, "rotation_residuals", [np.nan])))
+    tres = np.asarray(getattr(result, "translation_residuals", [np.nan]))
+    print(f"hand-eye ({args.method}, {args.setup}) from {len(frames)} stations "
+          f"({rs.num_missing} robot and {ms.num_missing} tracker frames without a pose dropped)")
+    print(f"{name} ({gbec.io.writers.direction(name)}, mm):")
+    print(_format_matrix(T))
+    if Tw is not None:
+        print(f"{world}:")
+        print(_format_matrix(np.asarray(Tw)))
+    print(f"per-station residuals: rotation median {np.median(rres):.4f} deg, translation median "
+          f"{np.median(tres):.4f} mm, max {np.max(tres):.4f} mm")
     for p in outputs:
         print(f"wrote {p}")
     return EXIT_OK
@@ -511,27 +532,30 @@ def build_parser() -> argparse.ArgumentParser:
     cal.add_argument("--json", action="store_true", help="print the JSON result for scripts")
     cal.set_defaults(func=_cmd_calibrate)
 
+    he_mod = _handeye_module()
     he = sub.add_parser(
-        "handeye", help="AX=XB hand-eye calibration from robot poses and tracker poses", formatter_class=raw,
-        description="Pair robot poses T_base_eff (a pose table) with marker poses T_cam_marker (a tracker file) "
-                    "by frame number and solve for T_eff_marker.",
+        "handeye", help="AX=XB / AX=ZB hand-eye calibration from robot poses and tracker poses", formatter_class=raw,
+        description="Pair robot poses T_base_eff (a pose file) with marker poses T_cam_marker (a tracker file) "
+                    "by frame number and solve the classic hand-eye problem (see gbec.handeye).",
         epilog="examples:\n  gbec handeye --robot robot.csv --tracker stations.csv --marker holder -o handeye.json\n"
+               "  gbec handeye --robot robot.csv --tracker stations.csv --marker holder --method tsai1989 --refine\n"
                "\nThe robot file is a pose table: a header naming frame,x,y,z,qw,qx,qy,qz (or m00..m23);\n"
-               "its frame column (default: row index) matches the tracker's frame numbers.",
+               "its frame column (default: the row index) matches the tracker's frame numbers.",
     )
     he.add_argument("--robot", required=True, metavar="ROBOT.csv", help="robot flange poses T_base_eff")
     he.add_argument("--robot-format", choices=gbec.io.FORMATS, default=None)
     he.add_argument("--robot-units", choices=("mm", "m"), default=None)
     he.add_argument("--robot-tool", metavar="NAME", help="stream of the robot file, if it holds several")
     he.add_argument("--tracker", required=True, metavar="FILE")
-    he.add_argument("--marker", required=True, metavar="NAME")
-    he.add_argument("--setup", default="eye-in-hand", help="setup (see gbec.handeye; default eye-in-hand)")
-    he.add_argument("--method", default="park1994", help="AX=XB method (see gbec.handeye; default park1994)")
-    he.add_argument("--pairs", default=None, help="which pose pairs to use (see gbec.handeye)")
-    he.add_argument("--refine", action="store_true", help="refine by nonlinear least squares")
+    he.add_argument("--marker", required=True, metavar="NAME", help="tracked tool on the robot (marker in hand)")
+    he.add_argument("--setup", default="marker-in-hand", choices=getattr(he_mod, "SETUPS", None))
+    he.add_argument("--method", default="park1994", choices=getattr(he_mod, "METHODS", None))
+    he.add_argument("--pairs", default="all", choices=getattr(he_mod, "PAIRS", None),
+                    help="AX=XB motion pairs: all i<j, or consecutive only")
+    he.add_argument("--refine", action="store_true", help="refine both transforms jointly (Ceres)")
     _add_reader_options(he)
     he.add_argument("-o", "--output", action="append", metavar="OUT", help="output file (repeatable)")
-    he.add_argument("--json", action="store_true")
+    he.add_argument("--json", action="store_true", help="print JSON for scripts")
     he.set_defaults(func=_cmd_handeye)
 
     conv = sub.add_parser(

@@ -269,3 +269,44 @@ def test_negative_tip_value_is_not_taken_for_an_option(recording, tmp_path):
     assert main(["calibrate", "--tool", TOOL, "--tracker", str(d / "trace.csv"), "--marker", "marker", "--probe", "probe",
                  "--tip", ",".join(f"{v:.6f}" for v in tip), "-o", str(out)]) == 0
     assert json.loads(out.read_text())["inputs"]["tip_mm"] == pytest.approx(tip.tolist())
+
+
+def _handeye_files(tmp_path, n=12, seed=9):
+    rng = np.random.default_rng(seed)
+    T_eff_marker = random_transform(rng, 100.0)
+    T_base_cam = random_transform(rng, 1000.0)
+    T_base_eff = np.stack([random_transform(rng, 500.0) for _ in range(n)])
+    T_cam_marker = np.linalg.inv(T_base_cam) @ T_base_eff @ T_eff_marker
+    frames = np.arange(n)
+    ok = np.ones(n, bool)
+    robot = gbec.io.PoseStream("robot", frames, None, T_base_eff, ok, np.full(n, "OK"), np.full(n, np.nan))
+    lost = ok.copy()
+    lost[min(4, n - 1)] = False  # the tracker lost the marker at one station: that station is dropped
+    marker = gbec.io.PoseStream("marker", frames, frames / 60.0, T_cam_marker, lost, np.where(lost, "OK", "Missing"), np.full(n, 0.1))
+    gbec.io.write_pose_table(tmp_path / "robot.csv", robot, units="m")
+    gbec.io.write_ndi_track(tmp_path / "stations.csv", [marker])
+    return T_eff_marker, T_base_cam
+
+
+def test_handeye_from_robot_pose_table_and_tracker_file(tmp_path, capsys):
+    pytest.importorskip("gbec.handeye")
+    T_eff_marker, T_base_cam = _handeye_files(tmp_path)
+    out = tmp_path / "he.json"
+    assert main(["handeye", "--robot", str(tmp_path / "robot.csv"), "--tracker", str(tmp_path / "stations.csv"),
+                 "--marker", "marker", "-o", str(out), "-o", str(tmp_path / "he.yaml")]) == 0
+    assert "hand-eye (park1994, marker-in-hand) from 11 stations" in capsys.readouterr().out
+    d = json.loads(out.read_text())
+    np.testing.assert_allclose(np.array(d["T_eff_marker"]), T_eff_marker, atol=1e-3)  # CSV precision
+    np.testing.assert_allclose(np.array(d["T_base_cam"]), T_base_cam, atol=1e-2)
+    assert d["inputs"]["stations"] == 11 and d["inputs"]["tracker_dropped"] == 1
+    np.testing.assert_allclose(gbec.io.read_transform(tmp_path / "he.yaml"), np.array(d["T_eff_marker"]), atol=1e-9)
+
+
+def test_handeye_too_few_stations_exit_2(tmp_path, capsys):
+    pytest.importorskip("gbec.handeye")
+    _handeye_files(tmp_path, n=3)
+    out = tmp_path / "he.json"
+    assert main(["handeye", "--robot", str(tmp_path / "robot.csv"), "--tracker", str(tmp_path / "stations.csv"),
+                 "--marker", "marker", "-o", str(out)]) == 2
+    assert "stations.csv: only 2 stations have both a robot pose" in capsys.readouterr().err
+    assert not out.exists()

@@ -43,6 +43,8 @@ from gbec.io.pose_stream import matrix_to_quaternion, nearest_rotation
 __all__ = [
     "OUTPUT_FORMATS",
     "DIRECTION",
+    "TRANSFORM_NAMES",
+    "direction",
     "output_format",
     "read_transform",
     "render_output",
@@ -57,6 +59,21 @@ __all__ = [
 
 OUTPUT_FORMATS = {".json": "json", ".txt": "txt", ".tfm": "itk", ".yaml": "yaml", ".yml": "yaml", ".npy": "npy"}
 DIRECTION = "T_eff_marker maps marker coordinates to end-effector coordinates (p_eff = T_eff_marker @ p_marker)"
+#: Transforms the writers know: name -> (child frame, its ROS frame name). The parent is always
+#: the end effector. ``T_eff_camera`` is the camera-in-hand hand-eye result.
+TRANSFORM_NAMES = {"T_eff_marker": ("marker", "marker"), "T_eff_camera": ("camera", "camera")}
+
+
+def direction(name: str = "T_eff_marker") -> str:
+    """The direction of a named transform in words."""
+    child = _child(name)
+    return f"{name} maps {child} coordinates to end-effector coordinates (p_eff = {name} @ p_{child})"
+
+
+def _child(name: str) -> str:
+    if name not in TRANSFORM_NAMES:
+        raise ValueError(f"unknown transform name {name!r}; the writers know: {', '.join(TRANSFORM_NAMES)}")
+    return TRANSFORM_NAMES[name][0]
 EXTRA_ATTRIBUTES = ("covariance", "std_rotation_deg", "std_translation_mm", "outliers", "observability")
 _LPS = np.diag([-1.0, -1.0, 1.0, 1.0])
 
@@ -105,23 +122,26 @@ def _jsonable(v: Any) -> Any:
     return str(v)
 
 
-def result_to_dict(result: Any, inputs: Mapping[str, Any] | None = None, T_eff_marker: Any = None) -> dict[str, Any]:
+def result_to_dict(
+    result: Any, inputs: Mapping[str, Any] | None = None, T_eff_marker: Any = None, name: str = "T_eff_marker"
+) -> dict[str, Any]:
     """The JSON structure of a calibration result (a :class:`gbec.CalibrationResult`, or any
     object with ``T_eff_marker``, or a bare (4, 4) array).
 
     ``inputs`` is a summary of what went in (files, tools, frame counts...). Extra statistics
     the result carries (``covariance``, ``std_rotation_deg``, ``std_translation_mm``,
-    ``outliers``, ``observability``) are included when present.
+    ``outliers``, ``observability``) are included when present. ``name`` is the transform's
+    key (``"T_eff_camera"`` for a camera-in-hand hand-eye result).
     """
     from gbec import __version__
 
     if T_eff_marker is None:
-        T_eff_marker = result if isinstance(result, (np.ndarray, list)) else getattr(result, "T_eff_marker")
-    T = _rigid(T_eff_marker)
+        T_eff_marker = result if isinstance(result, (np.ndarray, list)) else getattr(result, name)
+    T = _rigid(T_eff_marker, name)
     d: dict[str, Any] = {
         "gbec_version": __version__,
-        "T_eff_marker": T.tolist(),
-        "direction": DIRECTION,
+        name: T.tolist(),
+        "direction": direction(name),
         "units": "mm",
     }
     if not isinstance(result, (np.ndarray, list)) and result is not None:
@@ -171,17 +191,17 @@ def dumps(d: Any) -> str:
     return re.sub(r"\[\s+([-+0-9.eE,\s]+?|null)\s+\]", lambda m: "[" + ", ".join(v.strip() for v in m.group(1).split(",")) + "]", text)
 
 
-def _render_json(T: np.ndarray, result: Any, inputs: Mapping[str, Any] | None) -> bytes:
-    return (dumps(result_to_dict(result if result is not None else T, inputs, T)) + "\n").encode()
+def _render_json(T: np.ndarray, result: Any, inputs: Mapping[str, Any] | None, name: str = "T_eff_marker") -> bytes:
+    return (dumps(result_to_dict(result if result is not None else T, inputs, T, name)) + "\n").encode()
 
 
-def _render_txt(T: np.ndarray) -> bytes:
-    lines = ["# " + DIRECTION + "; millimetres", "# gbec: rows of the 4x4 homogeneous matrix"]
+def _render_txt(T: np.ndarray, name: str = "T_eff_marker") -> bytes:
+    lines = ["# " + direction(name) + "; millimetres", "# gbec: rows of the 4x4 homogeneous matrix"]
     lines += [" ".join(f"{v: .17g}" for v in row) for row in T]
     return ("\n".join(lines) + "\n").encode()
 
 
-def _render_itk(T: np.ndarray) -> bytes:
+def _render_itk(T: np.ndarray, name: str = "T_eff_marker") -> bytes:
     M = _LPS @ np.linalg.inv(T) @ _LPS
     M[:3, :3] = nearest_rotation(M[:3, :3])
     params = list(M[:3, :3].reshape(-1)) + list(M[:3, 3])
@@ -195,16 +215,17 @@ def _render_itk(T: np.ndarray) -> bytes:
     return ("\n".join(lines) + "\n").encode()
 
 
-def _render_yaml(T: np.ndarray) -> bytes:
+def _render_yaml(T: np.ndarray, name: str = "T_eff_marker") -> bytes:
     q = matrix_to_quaternion(T[:3, :3])
     t = T[:3, 3] / 1000.0
+    child, ros_child = _child(name), TRANSFORM_NAMES[name][1]
     lines = [
-        "# gbec result: T_eff_marker, the pose of the marker frame in the end-effector frame;",
-        "# it maps marker coordinates to end-effector coordinates. ROS tf convention: a static",
+        f"# gbec result: {name}, the pose of the {child} frame in the end-effector frame;",
+        f"# it maps {child} coordinates to end-effector coordinates. ROS tf convention: a static",
         "# transform from parent_frame (frame_id) to child_frame (child_frame_id).",
         "# Translation x, y, z in metres; rotation as the unit quaternion rx, ry, rz, rw.",
         "parent_frame: end_effector",
-        "child_frame: marker",
+        f"child_frame: {ros_child}",
         "units: m",
         "transform:",
         f"  x: {float(t[0])!r}",
@@ -218,24 +239,35 @@ def _render_yaml(T: np.ndarray) -> bytes:
     return ("\n".join(lines) + "\n").encode()
 
 
-def _render_npy(T: np.ndarray) -> bytes:
+def _render_npy(T: np.ndarray, name: str = "T_eff_marker") -> bytes:
     buf = _io.BytesIO()
     np.save(buf, np.ascontiguousarray(T, dtype=np.float64), allow_pickle=False)
     return buf.getvalue()
 
 
-def render_output(path: str | os.PathLike, T_eff_marker: Any, result: Any = None, inputs: Mapping[str, Any] | None = None) -> bytes:
+def render_output(
+    path: str | os.PathLike, T_eff_marker: Any, result: Any = None, inputs: Mapping[str, Any] | None = None,
+    name: str = "T_eff_marker",
+) -> bytes:
     """The bytes :func:`write_output` would write to ``path`` (format by suffix)."""
     fmt = output_format(path)
-    T = _rigid(T_eff_marker)
+    _child(name)
+    T = _rigid(T_eff_marker, name)
     if fmt == "json":
-        return _render_json(T, result, inputs)
-    return {"txt": _render_txt, "itk": _render_itk, "yaml": _render_yaml, "npy": _render_npy}[fmt](T)
+        return _render_json(T, result, inputs, name)
+    return {"txt": _render_txt, "itk": _render_itk, "yaml": _render_yaml, "npy": _render_npy}[fmt](T, name)
 
 
-def write_output(path: str | os.PathLike, T_eff_marker: Any, result: Any = None, inputs: Mapping[str, Any] | None = None) -> None:
-    """Write ``T_eff_marker`` (and, for JSON, the whole result) in the format the suffix selects."""
-    atomic_write(path, render_output(path, T_eff_marker, result, inputs))
+def write_output(
+    path: str | os.PathLike, T_eff_marker: Any, result: Any = None, inputs: Mapping[str, Any] | None = None,
+    name: str = "T_eff_marker",
+) -> None:
+    """Write ``T_eff_marker`` (and, for JSON, the whole result) in the format the suffix selects.
+
+    ``name="T_eff_camera"`` labels a camera-in-hand hand-eye result instead (same conventions,
+    the camera frame as the child).
+    """
+    atomic_write(path, render_output(path, T_eff_marker, result, inputs, name))
 
 
 def write_json(path: str | os.PathLike, result: Any, inputs: Mapping[str, Any] | None = None) -> None:
@@ -340,9 +372,10 @@ def read_transform(path: str | os.PathLike) -> np.ndarray:
                     data = json.loads(text)
                 except json.JSONDecodeError as e:
                     raise InputError(spath, f"invalid JSON: {e.msg}", e.lineno) from None
-                if not isinstance(data, dict) or "T_eff_marker" not in data:
+                key = next((k for k in TRANSFORM_NAMES if isinstance(data, dict) and k in data), None)
+                if key is None:
                     raise InputError(spath, "the JSON file holds no \"T_eff_marker\"")
-                T = np.array(data["T_eff_marker"], dtype=float)
+                T = np.array(data[key], dtype=float)
             elif fmt == "txt":
                 if text.startswith("#Insight Transform File"):
                     T = _parse_itk(text, spath)
