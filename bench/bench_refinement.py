@@ -184,6 +184,16 @@ def main() -> int:
     ok_ls = min(factors["least squares"]) >= 3.0
     print(f"   target refine (huber) within 1.5x of its clean error: {'met' if ok_rob else 'MISSED'}")
     print(f"   target plain least squares degrades >= 3x: {'met' if ok_ls else 'MISSED'}")
+    # Why plain least squares cannot reach 3x here: random-direction slips are zero-mean, so they
+    # only add variance. Per point the perpendicular residual variance is 2 sigma^2, plus, for the
+    # fraction f of slips of length d ~ U(2, 5) mm, 2/3 E[d^2] (2 of 3 random-direction
+    # components are perpendicular): the error grows by sqrt(1 + f (2/3) E[d^2] / (2 sigma^2)).
+    f = round(0.05 * POINTS) / POINTS
+    ed2 = (5.0**3 - 2.0**3) / (3 * (5.0 - 2.0))
+    predicted = np.sqrt(1 + f * (2 / 3) * ed2 / (2 * SIGMA**2))
+    f3 = 8 * 2 * SIGMA**2 / ((2 / 3) * ed2)
+    print(f"   (theory for plain least squares with these slips: x{predicted:.2f}; it reaches x3 only from "
+          f"{100 * f3:.1f}% slips)")
     e = dirty["refine (huber)"]
     rep_d = np.mean(dirty_covs["refine (huber)"], axis=0)
     emp_d = np.cov(e.T)
