@@ -272,15 +272,16 @@ def _cmd_calibrate(args: argparse.Namespace) -> int:
         streams = _read(args.tracker, args.format, args.units)
         dig, inputs = digitization_from_recording(
             tool, streams, args.marker, args.probe, tip, method=args.method, gap_frames=args.gap_frames,
-            jump_mm=args.jump_mm, min_points=args.min_points, path=args.tracker,
+            jump_mm=args.jump_mm, min_points=args.min_points, path=args.tracker, contents=args.contents,
         )
         inputs.update(pivot_info)
         where = args.tracker
     inputs = {"tool_file": args.tool, **inputs}
+    extra = {"robust": True} if args.robust else {}
     try:
         result = gbec.calibrate(
             tool, grooves=dig.grooves, landmarks=dig.landmarks, method=args.method,
-            samples_per_groove=args.samples_per_groove, orientation=args.orientation,
+            samples_per_groove=args.samples_per_groove, orientation=args.orientation, **extra,
         )
     except (ValueError, GbecError) as e:
         raise InputError(where, f"calibration failed: {e}") from None
@@ -527,6 +528,10 @@ def build_parser() -> argparse.ArgumentParser:
     cal.add_argument("--jump-mm", type=float, default=10.0, metavar="D",
                      help="... or when the tip jumps more than D mm between frames (default 10)")
     cal.add_argument("--min-points", type=int, default=5, metavar="N", help="shorter pieces are ignored (default 5)")
+    cal.add_argument("--contents", choices=("grooves", "landmarks", "both"),
+                     help="what the --tracker recording holds, in tool-file order (default: from --method; "
+                          "grooves for refine, both = grooves then landmark touches)")
+    cal.add_argument("--robust", action="store_true", help="robust (IRLS) groove line fits in the closed-form methods")
     _add_reader_options(cal)
     cal.add_argument("-o", "--output", action="append", metavar="OUT", help="output file (repeatable)")
     cal.add_argument("--json", action="store_true", help="print the JSON result for scripts")

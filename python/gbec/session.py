@@ -38,11 +38,13 @@ from gbec.pivot import pivot_calibration
 from gbec.tool import Tool
 from gbec.tracing import digitize, landmark_touch, segment
 
-__all__ = ["FeatureSource", "Session", "digitization_from_recording"]
+__all__ = ["CONTENTS", "FeatureSource", "Session", "digitization_from_recording"]
 
 #: Fewest digitized points accepted for a groove trace and for a landmark touch.
 MIN_GROOVE_POINTS = 5
 MIN_TOUCH_POINTS = 3
+#: What a continuous recording holds, for :func:`digitization_from_recording`.
+CONTENTS = ("grooves", "landmarks", "both")
 _TOP_KEYS = {"marker", "probe", "tip", "pivot", "file", "format", "units", "grooves", "landmarks"}
 
 
@@ -262,12 +264,15 @@ def digitization_from_recording(
     jump_mm: float = 10.0,
     min_points: int = MIN_GROOVE_POINTS,
     path: str = "",
+    contents: str | None = None,
 ) -> tuple[Digitization, dict[str, Any]]:
     """Segment one continuous recording into the tool's features, in tool-file order.
 
-    ``method`` says what the recording holds: ``"grooves"`` (a trace per groove),
-    ``"landmarks"`` (a still touch per landmark) or ``"combined"`` (the grooves, then the
-    landmarks). See :func:`gbec.segment` for ``gap_frames``, ``jump_mm`` and ``min_points``.
+    ``contents`` says what the recording holds: ``"grooves"`` (a trace per groove),
+    ``"landmarks"`` (a still touch per landmark) or ``"both"`` (the grooves, then the
+    landmarks). By default it follows the calibration ``method``: grooves for "grooves" and
+    "refine", landmarks for "landmarks", both for "combined". See :func:`gbec.segment` for
+    ``gap_frames``, ``jump_mm`` and ``min_points``.
 
     Raises
     ------
@@ -280,16 +285,19 @@ def digitization_from_recording(
     if m is p:
         raise InputError(path, f"--marker {marker!r} and --probe {probe!r} select the same tool {m.name!r}")
     traces = segment(m, p, tip, gap_frames=gap_frames, jump_mm=jump_mm, min_points=min_points)
+    if contents is None:
+        contents = {"landmarks": "landmarks", "combined": "both"}.get(method, "grooves")
+    if contents not in CONTENTS:
+        raise ValueError(f"contents must be one of {', '.join(CONTENTS)}, got {contents!r}")
     features: list[tuple[str, str]] = []
-    if method in ("grooves", "combined"):
+    if contents in ("grooves", "both"):
         features += [("groove", g) for g in tool.grooves]
-    if method in ("landmarks", "combined"):
+    if contents in ("landmarks", "both"):
         features += [("landmark", name) for name in tool.landmarks]
     if len(traces) != len(features):
         found = ", ".join(f"{t.first_frame}..{t.last_frame}" for t in traces[:12]) + (" ..." if len(traces) > 12 else "")
-        want = f"{sum(k == 'groove' for k, _ in features)} grooves" if method == "grooves" else (
-            f"{sum(k == 'landmark' for k, _ in features)} landmark touches" if method == "landmarks"
-            else f"{len(tool.grooves)} grooves then {len(tool.landmarks)} landmark touches")
+        want = {"grooves": f"{len(tool.grooves)} grooves", "landmarks": f"{len(tool.landmarks)} landmark touches"}.get(
+            contents, f"{len(tool.grooves)} grooves then {len(tool.landmarks)} landmark touches")
         raise InputError(
             path,
             f"found {len(traces)} traces (frames {found or 'none'}) but the tool file lists {want}; "

@@ -310,3 +310,28 @@ def test_handeye_too_few_stations_exit_2(tmp_path, capsys):
                  "--marker", "marker", "-o", str(out)]) == 2
     assert "stations.csv: only 2 stations have both a robot pose" in capsys.readouterr().err
     assert not out.exists()
+
+
+def test_calibrate_refine_writes_its_statistics(recording, tmp_path):
+    d, T, tool = recording
+    out = tmp_path / "r.json"
+    assert main(["calibrate", "--tool", TOOL, "--tracker", str(d / "trace.csv"), "--marker", "marker", "--probe", "probe",
+                 "--tip", ",".join(f"{v:.6f}" for v in TIP), "--method", "refine", "-o", str(out)]) == 0
+    res = json.loads(out.read_text())
+    assert res["method"] == "refine"
+    assert np.array(res["covariance"]).shape == (6, 6)
+    assert len(res["std_rotation_deg"]) == 3 and len(res["std_translation_mm"]) == 3
+    assert set(res["outliers"]) == set(tool.grooves)
+    assert res["observability"]["rank"] == 6
+    assert res["refinement"]["converged"] is True
+    assert max_point_error(np.array(res["T_eff_marker"]), T, tool) < 0.1
+
+
+def test_progress_shows_only_on_a_terminal(monkeypatch, capsys):
+    monkeypatch.setattr(sys.stderr, "isatty", lambda: True)
+    assert main(["info", str(FIX / "ndi_track.csv")]) == 0
+    err = capsys.readouterr().err
+    assert "reading " in err and "100%" in err
+    monkeypatch.setattr(sys.stderr, "isatty", lambda: False)
+    assert main(["info", str(FIX / "ndi_track.csv")]) == 0
+    assert capsys.readouterr().err == ""

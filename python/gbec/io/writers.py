@@ -74,7 +74,7 @@ def _child(name: str) -> str:
     if name not in TRANSFORM_NAMES:
         raise ValueError(f"unknown transform name {name!r}; the writers know: {', '.join(TRANSFORM_NAMES)}")
     return TRANSFORM_NAMES[name][0]
-EXTRA_ATTRIBUTES = ("covariance", "std_rotation_deg", "std_translation_mm", "outliers", "observability")
+EXTRA_ATTRIBUTES = ("covariance", "std_rotation_deg", "std_translation_mm", "outliers", "observability", "refinement")
 _LPS = np.diag([-1.0, -1.0, 1.0, 1.0])
 
 
@@ -101,7 +101,9 @@ def _rigid(T: Any, what: str = "T_eff_marker") -> np.ndarray:
     return T
 
 
-def _jsonable(v: Any) -> Any:
+def _jsonable(v: Any, depth: int = 0) -> Any:
+    """Plain JSON values from numpy arrays/scalars, mappings, sequences, dataclasses, and (for
+    result objects of the extension, e.g. an observability report) their public attributes."""
     if isinstance(v, np.ndarray):
         return _jsonable(v.tolist())
     if isinstance(v, (np.floating, float)):
@@ -119,6 +121,15 @@ def _jsonable(v: Any) -> Any:
         return [_jsonable(x) for x in v]
     if dataclasses.is_dataclass(v) and not isinstance(v, type):
         return _jsonable(dataclasses.asdict(v))
+    if depth < 3 and type(v).__module__.startswith("gbec"):
+        out = {}
+        for a in dir(v):
+            if a.startswith("_"):
+                continue
+            x = getattr(v, a)
+            if not callable(x):
+                out[a] = _jsonable(x, depth + 1)
+        return out
     return str(v)
 
 
@@ -180,6 +191,8 @@ def result_to_dict(
             v = getattr(result, attr, None)
             if v is not None:
                 d[attr] = _jsonable(v)
+        if isinstance(getattr(result, "sigma", None), (float, np.floating)):
+            d["sigma_mm"] = float(result.sigma)
     if inputs:
         d["inputs"] = _jsonable(inputs)
     return d
