@@ -193,3 +193,34 @@ def test_session_too_few_valid_frames(tmp_path, clean):
     s.write_text('marker = "marker"\nprobe = "probe"\ntip = [0, 0, 150]\nfile = "rec.csv"\n[grooves]\nG1 = { frames = [1027, 1040] }\n')
     with pytest.raises(gbec.InputError, match=r"s.toml:6: groove 'G1': only [0-3] frames of frames 1027\.\.1040 of .*rec.csv have both the marker and the probe tracked; at least 5 are needed"):
         Session.from_file(s, tool).to_digitization(tool)
+
+
+# -- tool files -----------------------------------------------------------------------------------
+
+
+@pytest.mark.parametrize(
+    "body, message",
+    [
+        ('units = "mm"\n[landmarks]\nA = [0, 0, 0]\nB = [1, 0, 0]\nC = [0, 1]\n', r"t.toml: landmarks.C must be 3 numbers"),
+        ('[landmarks]\nA = [0, 0, 0]\nB = [9, 0, 0]\nC = [0, 9, 0]\n[grooves]\nG1 = { start = "A", end = "Z" }\n',
+         r"t.toml: groove 'G1' end names landmark 'Z', which the tool lacks; its landmarks are: A, B, C"),
+        ('[landmarks]\nA = [0, 0, 0]\nA = [1, 0, 0]\n', r"t.toml:3: invalid TOML"),
+    ],
+)
+def test_tool_file_errors_name_the_file_and_problem(tmp_path, body, message):
+    p = tmp_path / "t.toml"
+    p.write_text(body)
+    with pytest.raises(gbec.InputError, match=message):
+        gbec.Tool.from_file(p)
+
+
+def test_bundled_tools_are_tool_files_that_round_trip(tmp_path):
+    for name in ("tms_holder", "drill_guide"):
+        tool = gbec.Tool.from_file(example_tool_path(name))
+        for suffix in (".toml", ".json"):
+            p = tmp_path / f"{name}{suffix}"
+            tool.to_file(p)
+            back = gbec.Tool.from_file(p)
+            assert list(back.grooves) == list(tool.grooves) and list(back.landmarks) == list(tool.landmarks)
+            for k, v in tool.landmarks.items():
+                np.testing.assert_array_equal(back.landmarks[k], v)

@@ -15,7 +15,6 @@ from __future__ import annotations
 
 import os
 import re
-from pathlib import Path
 
 import numpy as np
 
@@ -33,10 +32,18 @@ def read_plus(
     """Read the tracking part of a PLUS sequence metafile; see the module docstring."""
     spath = str(path)
     if data is None:
+        # Read only the text header: image data after ElementDataFile may be gigabytes.
+        chunks: list[bytes] = []
         try:
-            data = Path(path).read_bytes()
+            with open(path, "rb") as f:
+                while True:
+                    chunk = f.read(1 << 20)
+                    chunks.append(chunk)
+                    if not chunk or b"ElementDataFile" in b"".join(chunks[-2:]):
+                        break
         except OSError as e:
             raise InputError(spath, f"cannot read tracker file: {e.strerror}") from None
+        data = b"".join(chunks)
     if not data.strip():
         raise InputError(spath, "the tracker file is empty")
     end = data.find(b"ElementDataFile")
