@@ -7,7 +7,7 @@ marker-frame coordinates into the end-effector frame, ``p_eff = T_eff_marker @ p
 from __future__ import annotations
 
 from gbec._core import __version__
-from gbec.calibration import CalibrationResult, calibrate
+from gbec.calibration import CalibrationResult, analyse_observability, calibrate
 from gbec.digitization import Digitization
 from gbec.errors import DegenerateGeometryError, GbecError, InputError
 from gbec.line_fit import LineFit, fit_line
@@ -28,6 +28,7 @@ __all__ = [
     "RegistrationResult",
     "Tool",
     "__version__",
+    "analyse_observability",
     "calibrate",
     "digitize",
     "fit_line",

@@ -42,9 +42,22 @@ class LineFit:
     def length(self) -> float: ...
     @property
     def singular_values(self) -> NDArray[np.float64]: ...
+    @property
+    def weights(self) -> NDArray[np.float64]: ...
+    @property
+    def sigma(self) -> float: ...
+    @property
+    def outliers(self) -> NDArray[np.int32]: ...
     def point_at(self, t: float) -> NDArray[np.float64]: ...
 
 def fit_line(points: ArrayLike, weights: ArrayLike | None = None) -> LineFit: ...
+def fit_line_robust(
+    points: ArrayLike,
+    loss: str = "huber",
+    loss_scale: float = 2.0,
+    sigma_mm: float | None = None,
+    outlier_threshold: float = 3.0,
+) -> LineFit: ...
 
 class ToolModel:
     def __init__(
@@ -76,6 +89,44 @@ class GrooveReport:
     residual: float
     fle_before: float
     fle_after: float
+    distances: NDArray[np.float64]
+    weights: NDArray[np.float64]
+    @property
+    def outliers(self) -> NDArray[np.int32]: ...
+
+class LandmarkReport:
+    name: str
+    residual: float
+    cad: NDArray[np.float64]
+    weight: float
+    outlier: bool
+
+class Observability:
+    eigenvalues: NDArray[np.float64]
+    eigenvectors: NDArray[np.float64]
+    centre: NDArray[np.float64]
+    length_scale: float
+    tolerance: float
+    rank: int
+    free_directions: list[str]
+    @property
+    def free_twists(self) -> NDArray[np.float64]: ...
+    @property
+    def observable(self) -> bool: ...
+    @property
+    def summary(self) -> str: ...
+
+class RefinementSummary:
+    iterations: int
+    converged: bool
+    initial_cost: float
+    final_cost: float
+    loss_scale_mm: float
+    sigma_mm: float
+    rotation_change_deg: float
+    translation_change_mm: float
+    @property
+    def loss(self) -> str: ...
 
 class CalibrationResult:
     @property
@@ -100,6 +151,24 @@ class CalibrationResult:
     def fle_before(self) -> float | None: ...
     @property
     def fle_after(self) -> float | None: ...
+    landmarks: list[LandmarkReport]
+    @property
+    def covariance(self) -> NDArray[np.float64] | None: ...
+    @property
+    def std_rotation_deg(self) -> NDArray[np.float64] | None: ...
+    @property
+    def std_translation_mm(self) -> NDArray[np.float64] | None: ...
+    def predicted_tre(self, point: ArrayLike) -> float: ...
+    def target_covariance(self, point: ArrayLike) -> NDArray[np.float64]: ...
+    def fitzpatrick1998_tre(self, point: ArrayLike) -> float: ...
+    @property
+    def outliers(self) -> dict[str, NDArray[np.int32]]: ...
+    @property
+    def weights(self) -> dict[str, NDArray[np.float64]]: ...
+    observability: Observability
+    sigma: float
+    landmark_sigma: float
+    refinement: RefinementSummary | None
 
 def calibrate(
     tool: ToolModel,
@@ -108,7 +177,26 @@ def calibrate(
     method: str,
     samples_per_groove: int,
     orientation: str,
+    *,
+    robust: bool = False,
+    loss: str = "huber",
+    loss_scale: float = 2.0,
+    sigma_mm: float | None = None,
+    outlier_threshold: float = 3.0,
+    landmark_sigma_mm: float | None = None,
+    endpoint_sigma_mm: float | None = None,
+    initial_T_eff_marker: ArrayLike | None = None,
+    observability_tolerance: float = 1e-8,
+    max_iterations: int = 100,
 ) -> CalibrationResult: ...
+def analyse_observability(
+    tool: ToolModel,
+    grooves: dict[str, Any],
+    landmarks: dict[str, Any],
+    T_eff_marker: ArrayLike,
+    tolerance: float = 1e-8,
+) -> Observability: ...
+def fitzpatrick1998_tre(fiducials: ArrayLike, fle_rms: float, target: ArrayLike) -> float: ...
 
 class PivotResult:
     @property
