@@ -335,3 +335,21 @@ def test_progress_shows_only_on_a_terminal(monkeypatch, capsys):
     monkeypatch.setattr(sys.stderr, "isatty", lambda: False)
     assert main(["info", str(FIX / "ndi_track.csv")]) == 0
     assert capsys.readouterr().err == ""
+
+
+def test_end_to_end_from_a_ros_pose_csv_in_metres(recording, tmp_path):
+    d, T, tool = recording
+    rec = gbec.io.read_tracker(d / "trace.csv")
+    ros = tmp_path / "trace_ros.csv"
+    gbec.io.write_ros_pose_csv(ros, list(rec.values()))  # metres, missing poses as all zeros
+    out = tmp_path / "r.json"
+    r = run("calibrate", "--tool", TOOL, "--tracker", ros, "--marker", "marker", "--probe", "probe",
+            "--tip", ",".join(f"{v:.6f}" for v in TIP), "-o", out)
+    assert r.returncode == 0, r.stderr
+    res = json.loads(out.read_text())
+    assert max_point_error(np.array(res["T_eff_marker"]), T, tool) < 0.1
+    assert res["inputs"]["dropped_frames"] == rec["probe"].num_missing
+    # read as millimetres (the user said so), the same file gives a units warning on stderr
+    r = run("info", ros, "--units", "mm")
+    assert r.returncode == 0
+    assert r.stderr.startswith("gbec info: warning: ") and "read as millimetres, but the median position is 1.5 mm" in r.stderr

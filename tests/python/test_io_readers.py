@@ -345,3 +345,10 @@ def test_ndi_writer_round_trip_both_layouts(tmp_path):
             np.testing.assert_array_equal(b.frame, s.frame)
             np.testing.assert_array_equal(b.valid, s.valid)
             np.testing.assert_allclose(b.T[b.valid], s.T[s.valid], atol=2e-5)
+
+
+def test_plus_image_data_after_the_header_is_not_read(tmp_path):
+    p = tmp_path / "with_images.mha"
+    p.write_bytes((FIX / "plus_tracking.seq.mha").read_bytes() + bytes(range(256)) * 8192)  # 2 MB of "pixels"
+    streams = read_tracker(p)
+    np.testing.assert_array_equal(streams["ProbeToTracker"].valid, [True, False, True])
