@@ -146,7 +146,14 @@ RotationSystem rotation_system(const std::vector<Motion>& motions, double min_ax
   RotationSystem rs;
   const Eigen::Vector3d ev = eig.eigenvalues().cwiseMax(0.0);  // ascending
   rs.singular_values = Eigen::Vector3d(ev[2], ev[1], ev[0]);
-  rs.dominant_axis = eig.eigenvectors().col(2);
+  // Sign fixed (largest component positive) and rounding dust cleared, so messages read "[0, 0, 1]".
+  Eigen::Vector3d axis = eig.eigenvectors().col(2);
+  Eigen::Index big = 0;
+  axis.cwiseAbs().maxCoeff(&big);
+  if (axis[big] < 0.0) axis = -axis;
+  for (int k = 0; k < 3; ++k)
+    if (std::abs(axis[k]) < 1e-12) axis[k] = 0.0;
+  rs.dominant_axis = axis.normalized();
   const double s1 = rs.singular_values[0];
   if (!(s1 > 1e-24)) {
     rs.rank = 0;

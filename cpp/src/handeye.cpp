@@ -323,8 +323,6 @@ HandEyeResult calibrate_hand_eye(const std::vector<Eigen::Isometry3d>& T_base_ef
   // Residuals this large usually mean a convention mix-up, which AX = XB cannot see (an inverted input
   // gives motions with the same angles and screw pitches). Try the other readings of the input.
   const detail::Poses inv_eff = inverted(T_base_eff), inv_cam = inverted(T_cam_marker);
-  double best = given;
-  std::string fix;
   // Inverting T_cam_marker is the same as swapping the setup (the two chains then have the same form),
   // so three readings remain; the simplest that fits wins.
   const HandEyeSetup other =
@@ -337,24 +335,28 @@ HandEyeResult calibrate_hand_eye(const std::vector<Eigen::Isometry3d>& T_base_ef
   } variants[] = {{false, true, cam_fix}, {true, false, eff_fix}, {true, true, eff_fix + " and " + cam_fix}};
   HandEyeOptions alt = options;
   alt.refine.enabled = false;
+  // Every reading that explains the data is named: inverting both lists is the true chain with the two
+  // unknowns swapped, so with AX = ZB in particular two readings can fit equally well.
+  std::ostringstream fits;
+  fits.precision(4);
+  int n_fits = 0;
   for (const auto& v : variants) {
     try {
       const HandEyeResult r = solve_hand_eye(v.eff ? inv_eff : T_base_eff, v.cam ? inv_cam : T_cam_marker, alt, who);
       const double m = median_copy(r.translation_residuals_mm);
-      if (m < 0.5 * best) {
-        best = m;
-        fix = v.fix;
+      if (m < 0.1 * given) {
+        fits << (n_fits++ ? "; or with " : "with ") << v.fix << " they would be " << m << " mm";
       }
     } catch (const std::exception&) {
       // That reading is not solvable either; keep looking.
     }
   }
-  if (best < 0.1 * given) {
+  if (n_fits > 0) {
     std::ostringstream os;
     os.precision(4);
-    os << who << ": the per-pose residuals are " << given << " mm (median), but with " << fix << " they would be "
-       << best << " mm: the input most likely follows another convention. T_base_eff[i] must map end-effector to "
-       << "base coordinates, T_cam_marker[i] marker to camera coordinates. Fix the input, or set "
+    os << who << ": the per-pose residuals are " << given << " mm (median), but " << fits.str()
+       << ": the input most likely follows another convention. T_base_eff[i] must map end-effector to base "
+       << "coordinates, T_cam_marker[i] marker to camera coordinates. Fix the input, or set "
        << "diagnose_residual_mm to inf to accept the result as it is.";
     throw std::invalid_argument(os.str());
   }

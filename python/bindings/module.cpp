@@ -16,5 +16,6 @@ PYBIND11_MODULE(_core, m) {
 
   gbec::python::bind_core(m);
   // Further areas register here, one line each (see bindings.hpp).
+  gbec::python::bind_handeye(m);
   gbec::python::bind_pivot(m);
 }

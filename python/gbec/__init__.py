@@ -10,6 +10,7 @@ from gbec._core import __version__
 from gbec.calibration import CalibrationResult, analyse_observability, calibrate
 from gbec.digitization import Digitization
 from gbec.errors import DegenerateGeometryError, GbecError, InputError
+from gbec.handeye import AxxbResult, AxzbResult, HandEyeResult, handeye, solve_axxb, solve_axzb
 from gbec.line_fit import LineFit, fit_line
 from gbec.registration import RegistrationResult, register_points
 from gbec.tool import Tool
@@ -18,11 +19,14 @@ from gbec.pivot import PivotCalibration, pivot_calibration
 from gbec.tracing import digitize, landmark_touch, segment
 
 __all__ = [
+    "AxxbResult",
+    "AxzbResult",
     "CalibrationResult",
     "DegenerateGeometryError",
     "Digitization",
     "PivotCalibration",
     "GbecError",
+    "HandEyeResult",
     "InputError",
     "LineFit",
     "RegistrationResult",
@@ -32,9 +36,12 @@ __all__ = [
     "calibrate",
     "digitize",
     "fit_line",
+    "handeye",
     "io",
     "landmark_touch",
     "pivot_calibration",
     "register_points",
     "segment",
+    "solve_axxb",
+    "solve_axzb",
 ]

@@ -221,3 +221,137 @@ class PivotResult:
 def pivot_calibration(
     T_cam_probe: ArrayLike, method: str = "algebraic", min_rotation_spread_deg: float = 5.0, min_poses: int = 4
 ) -> PivotResult: ...
+
+# --- AX = XB / AX = ZB baselines (bind_handeye.cpp) -------------------------------------------
+
+class _PairAndRotationReport:  # stub-only base: the properties every result below has
+    @property
+    def pairs_total(self) -> int: ...
+    @property
+    def pairs_used(self) -> int: ...
+    @property
+    def pairs_skipped(self) -> int: ...
+    @property
+    def pairs_skipped_small_rotation(self) -> int: ...
+    @property
+    def pairs_skipped_near_180(self) -> int: ...
+    @property
+    def angle_mismatch_deg(self) -> float: ...
+    @property
+    def screw_mismatch_mm(self) -> float: ...
+    @property
+    def rotation_rank(self) -> int: ...
+    @property
+    def rotation_condition(self) -> float: ...
+    @property
+    def rotation_singular_values(self) -> NDArray[np.float64]: ...
+    @property
+    def axis_spread_deg(self) -> float: ...
+    @property
+    def dominant_axis(self) -> NDArray[np.float64]: ...
+    @property
+    def rotation_residuals(self) -> NDArray[np.float64]: ...
+    @property
+    def translation_residuals(self) -> NDArray[np.float64]: ...
+    @property
+    def refined(self) -> bool: ...
+
+class AxxbResult(_PairAndRotationReport):
+    @property
+    def transform(self) -> NDArray[np.float64]: ...
+    @property
+    def method(self) -> str: ...
+    @property
+    def used_motions(self) -> list[int]: ...
+
+class AxzbResult(_PairAndRotationReport):
+    @property
+    def transform_x(self) -> NDArray[np.float64]: ...
+    @property
+    def transform_z(self) -> NDArray[np.float64]: ...
+    @property
+    def raw_x(self) -> NDArray[np.float64]: ...
+    @property
+    def raw_z(self) -> NDArray[np.float64]: ...
+    @property
+    def non_orthogonality_x(self) -> float: ...
+    @property
+    def non_orthogonality_z(self) -> float: ...
+    @property
+    def method(self) -> str: ...
+
+class HandEyeResult(_PairAndRotationReport):
+    @property
+    def T_eff_marker(self) -> NDArray[np.float64]: ...
+    @property
+    def T_eff_camera(self) -> NDArray[np.float64]: ...
+    @property
+    def T_base_cam(self) -> NDArray[np.float64]: ...
+    @property
+    def T_base_marker(self) -> NDArray[np.float64]: ...
+    @property
+    def T_eff_sensor(self) -> NDArray[np.float64]: ...
+    @property
+    def T_base_world(self) -> NDArray[np.float64]: ...
+    @property
+    def raw_eff_sensor(self) -> NDArray[np.float64]: ...
+    @property
+    def raw_base_world(self) -> NDArray[np.float64]: ...
+    @property
+    def non_orthogonality_eff_sensor(self) -> float: ...
+    @property
+    def non_orthogonality_base_world(self) -> float: ...
+    @property
+    def setup(self) -> str: ...
+    @property
+    def method(self) -> str: ...
+
+def handeye(
+    T_base_eff: ArrayLike,
+    T_cam_marker: ArrayLike,
+    setup: str,
+    method: str,
+    pairs: str,
+    refine: bool,
+    loss: str,
+    loss_scale: float,
+    rotation_scale: float,
+    max_iterations: int,
+    min_rotation_deg: float,
+    max_rotation_deg: float,
+    min_axis_spread_deg: float,
+    max_angle_mismatch_deg: float,
+    max_screw_mismatch_mm: float,
+    diagnose_residual_mm: float,
+    rigidity_tolerance: float,
+) -> HandEyeResult: ...
+def solve_axxb(
+    A: ArrayLike,
+    B: ArrayLike,
+    method: str,
+    refine: bool,
+    loss: str,
+    loss_scale: float,
+    rotation_scale: float,
+    max_iterations: int,
+    min_rotation_deg: float,
+    max_rotation_deg: float,
+    min_axis_spread_deg: float,
+    max_angle_mismatch_deg: float,
+    max_screw_mismatch_mm: float,
+    rigidity_tolerance: float,
+) -> AxxbResult: ...
+def solve_axzb(
+    A: ArrayLike,
+    B: ArrayLike,
+    method: str,
+    refine: bool,
+    loss: str,
+    loss_scale: float,
+    rotation_scale: float,
+    max_iterations: int,
+    min_axis_spread_deg: float,
+    max_angle_mismatch_deg: float,
+    max_screw_mismatch_mm: float,
+    rigidity_tolerance: float,
+) -> AxzbResult: ...

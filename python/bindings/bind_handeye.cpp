@@ -1,0 +1,269 @@
+// Bindings for the AX = XB / AX = ZB baselines and calibrate_hand_eye (gbec.handeye).
+#include <gbec/handeye.hpp>
+
+#include <cmath>
+#include <sstream>
+
+#include "bindings.hpp"
+
+namespace gbec::python {
+
+namespace {
+
+// (N, 4, 4) array-like → N transforms. Shape, finiteness and the bottom row are checked here (naming
+// the index); the rotation blocks are checked for rigidity by the C++ solvers (with the amount).
+std::vector<Eigen::Isometry3d> poses_from_array(const py::handle& obj, const std::string& what) {
+  auto a = py::array_t<double, py::array::c_style | py::array::forcecast>::ensure(obj);
+  if (!a) throw py::value_error(what + " must be a numeric array of shape (N, 4, 4)");
+  if (a.ndim() != 3 || a.shape(1) != 4 || a.shape(2) != 4) {
+    std::ostringstream os;
+    os << what << " must have shape (N, 4, 4), got (";
+    for (py::ssize_t i = 0; i < a.ndim(); ++i) os << (i ? ", " : "") << a.shape(i);
+    os << (a.ndim() == 1 ? ",)" : ")");
+    throw py::value_error(os.str());
+  }
+  auto r = a.unchecked<3>();
+  std::vector<Eigen::Isometry3d> out(static_cast<std::size_t>(a.shape(0)));
+  for (py::ssize_t n = 0; n < a.shape(0); ++n) {
+    Eigen::Matrix4d m;
+    for (int i = 0; i < 4; ++i)
+      for (int j = 0; j < 4; ++j) m(i, j) = r(n, i, j);
+    if (!m.allFinite()) {
+      throw py::value_error(what + "[" + std::to_string(n) + "] contains a non-finite value; every pose must be finite");
+    }
+    const double off = (m.row(3) - Eigen::RowVector4d(0, 0, 0, 1)).cwiseAbs().maxCoeff();
+    if (off > 1e-9) {
+      std::ostringstream os;
+      os << what << "[" << n << "] is not a rigid transform: its bottom row is not [0, 0, 0, 1] (off by " << off << ")";
+      throw py::value_error(os.str());
+    }
+    Eigen::Isometry3d T = Eigen::Isometry3d::Identity();
+    T.matrix().topRows<3>() = m.topRows<3>();
+    out[static_cast<std::size_t>(n)] = T;
+  }
+  return out;
+}
+
+py::array_t<double> affine_to_array(const Eigen::Matrix<double, 3, 4>& m) {
+  py::array_t<double> out({static_cast<py::ssize_t>(4), static_cast<py::ssize_t>(4)});
+  auto w = out.mutable_unchecked<2>();
+  for (int i = 0; i < 3; ++i)
+    for (int j = 0; j < 4; ++j) w(i, j) = m(i, j);
+  for (int j = 0; j < 4; ++j) w(3, j) = j == 3 ? 1.0 : 0.0;
+  return out;
+}
+
+RefineOptions refine_options(bool refine, const std::string& loss, double loss_scale, double rotation_scale,
+                             int max_iterations) {
+  RefineOptions o;
+  o.enabled = refine;
+  o.loss = refine_loss_from_string(loss);
+  o.loss_scale_mm = loss_scale;
+  o.rotation_scale_mm = rotation_scale;
+  o.max_iterations = max_iterations;
+  return o;
+}
+
+template <typename Class, typename Result>
+void add_common(Class& cls) {
+  cls.def_property_readonly("pairs_total", [](const Result& r) { return r.pairs.total; },
+                            "Motions formed (AX = XB: pose pairs; AX = ZB: pose pairs (0, j) for the checks).")
+      .def_property_readonly("pairs_used", [](const Result& r) { return r.pairs.used; }, "Motions that entered the solve.")
+      .def_property_readonly(
+          "pairs_skipped",
+          [](const Result& r) { return r.pairs.skipped_small_rotation + r.pairs.skipped_near_180; },
+          "Motions skipped: pairs_skipped_small_rotation + pairs_skipped_near_180.")
+      .def_property_readonly("pairs_skipped_small_rotation", [](const Result& r) { return r.pairs.skipped_small_rotation; },
+                             "Motions rotating less than min_rotation_deg (on either side).")
+      .def_property_readonly("pairs_skipped_near_180", [](const Result& r) { return r.pairs.skipped_near_180; },
+                             "Motions rotating more than max_rotation_deg (on either side).")
+      .def_property_readonly("angle_mismatch_deg", [](const Result& r) { return r.pairs.angle_mismatch_median_deg; },
+                             "Median |angle(A_k) - angle(B_k)| over the used motions, degrees.")
+      .def_property_readonly("screw_mismatch_mm", [](const Result& r) { return r.pairs.screw_mismatch_median_mm; },
+                             "Median |q_A.t_A - q_B.t_B| over the used motions, mm.")
+      .def_property_readonly("rotation_rank", [](const Result& r) { return r.rotation_system.rank; },
+                             "Rank (0..3) of the rotation system sum(alpha alpha^T) of the A-side rotation vectors; "
+                             "the rotation is determined from rank 2.")
+      .def_property_readonly("rotation_condition", [](const Result& r) { return r.rotation_system.condition; },
+                             "sigma1/sigma2 of the rotation system (inf when all axes are parallel).")
+      .def_property_readonly("rotation_singular_values", [](const Result& r) { return r.rotation_system.singular_values; },
+                             "(3,) singular values of the rotation system, descending, rad^2.")
+      .def_property_readonly("axis_spread_deg", [](const Result& r) { return r.rotation_system.axis_spread_deg; },
+                             "2 atan(sqrt(sigma2/sigma1)): for two motions, the angle between their axes, degrees.")
+      .def_property_readonly("dominant_axis", [](const Result& r) { return r.rotation_system.dominant_axis; },
+                             "(3,) unit axis of the largest singular value, in the frame of A's motions.")
+      .def_readonly("rotation_residuals", &Result::rotation_residuals_rad, "(K,) rotation residuals, rad.")
+      .def_readonly("translation_residuals", &Result::translation_residuals_mm, "(K,) translation residuals, mm.")
+      .def_readonly("refined", &Result::refined, "True when the Ceres refinement ran.");
+}
+
+}  // namespace
+
+void bind_handeye(py::module_& m) {
+  py::class_<AxxbResult> axxb(m, "AxxbResult", "Result of gbec.solve_axxb (A_k X = X B_k).");
+  axxb.def_property_readonly("transform", [](const AxxbResult& r) { return isometry_to_array(r.transform); },
+                             "(4, 4) the X of A_k @ X = X @ B_k; rotation orthonormal, det +1.")
+      .def_property_readonly("method", [](const AxxbResult& r) { return to_string(r.method); })
+      .def_readonly("used_motions", &AxxbResult::used_motions, "Indices of the motions that entered the solve.");
+  add_common<decltype(axxb), AxxbResult>(axxb);
+  axxb.def("__repr__", [](const AxxbResult& r) {
+    return "AxxbResult(method=" + to_string(r.method) + ", motions used=" + std::to_string(r.pairs.used) + "/" +
+           std::to_string(r.pairs.total) + ", rotation rank=" + std::to_string(r.rotation_system.rank) + ")";
+  });
+
+  py::class_<AxzbResult> axzb(m, "AxzbResult", "Result of gbec.solve_axzb (A_i X = Z B_i).");
+  axzb.def_property_readonly("transform_x", [](const AxzbResult& r) { return isometry_to_array(r.transform_x); },
+                             "(4, 4) the X of A_i @ X = Z @ B_i; rotation orthonormal, det +1.")
+      .def_property_readonly("transform_z", [](const AxzbResult& r) { return isometry_to_array(r.transform_z); },
+                             "(4, 4) the Z of A_i @ X = Z @ B_i; rotation orthonormal, det +1.")
+      .def_property_readonly("raw_x", [](const AxzbResult& r) { return affine_to_array(r.raw_x); },
+                             "(4, 4) X before orthonormalisation (ernst2012/li2010: the 24-unknown solution).")
+      .def_property_readonly("raw_z", [](const AxzbResult& r) { return affine_to_array(r.raw_z); },
+                             "(4, 4) Z before orthonormalisation.")
+      .def_readonly("non_orthogonality_x", &AxzbResult::non_orthogonality_x,
+                    "max |sigma_i - 1| of raw_x's 3x3 block.")
+      .def_readonly("non_orthogonality_z", &AxzbResult::non_orthogonality_z,
+                    "max |sigma_i - 1| of raw_z's 3x3 block.")
+      .def_property_readonly("method", [](const AxzbResult& r) { return to_string(r.method); });
+  add_common<decltype(axzb), AxzbResult>(axzb);
+  axzb.def("__repr__", [](const AxzbResult& r) {
+    return "AxzbResult(method=" + to_string(r.method) + ", poses=" + std::to_string(r.rotation_residuals_rad.size()) +
+           ", rotation rank=" + std::to_string(r.rotation_system.rank) + ")";
+  });
+
+  auto wrong = [](const HandEyeResult& r, const char* asked, const char* instead) {
+    throw py::attribute_error(std::string("this is a ") + to_string(r.setup) + " result: it has no " + asked +
+                              "; use " + instead);
+  };
+  py::class_<HandEyeResult> he(m, "HandEyeResult", "Result of gbec.handeye.");
+  he.def_property_readonly(
+        "T_eff_marker",
+        [wrong](const HandEyeResult& r) {
+          if (r.setup != HandEyeSetup::MarkerInHand) wrong(r, "T_eff_marker", "T_eff_camera");
+          return isometry_to_array(r.T_eff_sensor);
+        },
+        "(4, 4) marker-in-hand: p_eff = T_eff_marker @ p_marker (mm).")
+      .def_property_readonly(
+          "T_eff_camera",
+          [wrong](const HandEyeResult& r) {
+            if (r.setup != HandEyeSetup::CameraInHand) wrong(r, "T_eff_camera", "T_eff_marker");
+            return isometry_to_array(r.T_eff_sensor);
+          },
+          "(4, 4) camera-in-hand: p_eff = T_eff_camera @ p_cam (mm).")
+      .def_property_readonly(
+          "T_base_cam",
+          [wrong](const HandEyeResult& r) {
+            if (r.setup != HandEyeSetup::MarkerInHand) wrong(r, "T_base_cam", "T_base_marker");
+            return isometry_to_array(r.T_base_world);
+          },
+          "(4, 4) marker-in-hand: the fixed camera in the robot base, p_base = T_base_cam @ p_cam (mm).")
+      .def_property_readonly(
+          "T_base_marker",
+          [wrong](const HandEyeResult& r) {
+            if (r.setup != HandEyeSetup::CameraInHand) wrong(r, "T_base_marker", "T_base_cam");
+            return isometry_to_array(r.T_base_world);
+          },
+          "(4, 4) camera-in-hand: the fixed marker in the robot base, p_base = T_base_marker @ p_marker (mm).")
+      .def_property_readonly("T_eff_sensor", [](const HandEyeResult& r) { return isometry_to_array(r.T_eff_sensor); },
+                             "(4, 4) T_eff_marker or T_eff_camera, whichever the setup defines.")
+      .def_property_readonly("T_base_world", [](const HandEyeResult& r) { return isometry_to_array(r.T_base_world); },
+                             "(4, 4) T_base_cam or T_base_marker, whichever the setup defines.")
+      .def_property_readonly("raw_eff_sensor", [](const HandEyeResult& r) { return affine_to_array(r.raw_eff_sensor); },
+                             "(4, 4) AX = ZB methods: T_eff_sensor before orthonormalisation; zeros otherwise.")
+      .def_property_readonly("raw_base_world", [](const HandEyeResult& r) { return affine_to_array(r.raw_base_world); },
+                             "(4, 4) AX = ZB methods: T_base_world before orthonormalisation; zeros otherwise.")
+      .def_readonly("non_orthogonality_eff_sensor", &HandEyeResult::non_orthogonality_eff_sensor)
+      .def_readonly("non_orthogonality_base_world", &HandEyeResult::non_orthogonality_base_world)
+      .def_property_readonly("setup", [](const HandEyeResult& r) { return to_string(r.setup); })
+      .def_property_readonly("method", [](const HandEyeResult& r) { return to_string(r.method); });
+  add_common<decltype(he), HandEyeResult>(he);
+  he.def("__repr__", [](const HandEyeResult& r) {
+    std::ostringstream os;
+    os.precision(4);
+    const auto& t = r.translation_residuals_mm;
+    os << "HandEyeResult(setup=" << to_string(r.setup) << ", method=" << to_string(r.method)
+       << ", poses=" << t.size() << ", pairs used=" << r.pairs.used << "/" << r.pairs.total
+       << ", rms translation residual=" << std::sqrt(t.squaredNorm() / static_cast<double>(t.size())) << " mm"
+       << (r.refined ? ", refined" : "") << ")";
+    return os.str();
+  });
+
+  m.def(
+      "handeye",
+      [](const py::object& T_base_eff, const py::object& T_cam_marker, const std::string& setup,
+         const std::string& method, const std::string& pairs, bool refine, const std::string& loss, double loss_scale,
+         double rotation_scale, int max_iterations, double min_rotation_deg, double max_rotation_deg,
+         double min_axis_spread_deg, double max_angle_mismatch_deg, double max_screw_mismatch_mm,
+         double diagnose_residual_mm, double rigidity_tolerance) {
+        const auto A = poses_from_array(T_base_eff, "T_base_eff");
+        const auto B = poses_from_array(T_cam_marker, "T_cam_marker");
+        HandEyeOptions o;
+        o.setup = hand_eye_setup_from_string(setup);
+        o.method = hand_eye_method_from_string(method);
+        o.pairs = pair_selection_from_string(pairs);
+        o.refine = refine_options(refine, loss, loss_scale, rotation_scale, max_iterations);
+        o.min_rotation_deg = min_rotation_deg;
+        o.max_rotation_deg = max_rotation_deg;
+        o.min_axis_spread_deg = min_axis_spread_deg;
+        o.max_angle_mismatch_deg = max_angle_mismatch_deg;
+        o.max_screw_mismatch_mm = max_screw_mismatch_mm;
+        o.diagnose_residual_mm = diagnose_residual_mm;
+        o.rigidity_tolerance = rigidity_tolerance;
+        py::gil_scoped_release release;
+        return calibrate_hand_eye(A, B, o);
+      },
+      py::arg("T_base_eff"), py::arg("T_cam_marker"), py::arg("setup"), py::arg("method"), py::arg("pairs"),
+      py::arg("refine"), py::arg("loss"), py::arg("loss_scale"), py::arg("rotation_scale"), py::arg("max_iterations"),
+      py::arg("min_rotation_deg"), py::arg("max_rotation_deg"), py::arg("min_axis_spread_deg"),
+      py::arg("max_angle_mismatch_deg"), py::arg("max_screw_mismatch_mm"), py::arg("diagnose_residual_mm"),
+      py::arg("rigidity_tolerance"));
+
+  m.def(
+      "solve_axxb",
+      [](const py::object& A_obj, const py::object& B_obj, const std::string& method, bool refine,
+         const std::string& loss, double loss_scale, double rotation_scale, int max_iterations,
+         double min_rotation_deg, double max_rotation_deg, double min_axis_spread_deg, double max_angle_mismatch_deg,
+         double max_screw_mismatch_mm, double rigidity_tolerance) {
+        const auto A = poses_from_array(A_obj, "A");
+        const auto B = poses_from_array(B_obj, "B");
+        AxxbOptions o;
+        o.method = axxb_method_from_string(method);
+        o.refine = refine_options(refine, loss, loss_scale, rotation_scale, max_iterations);
+        o.min_rotation_deg = min_rotation_deg;
+        o.max_rotation_deg = max_rotation_deg;
+        o.min_axis_spread_deg = min_axis_spread_deg;
+        o.max_angle_mismatch_deg = max_angle_mismatch_deg;
+        o.max_screw_mismatch_mm = max_screw_mismatch_mm;
+        o.rigidity_tolerance = rigidity_tolerance;
+        py::gil_scoped_release release;
+        return solve_axxb(A, B, o);
+      },
+      py::arg("A"), py::arg("B"), py::arg("method"), py::arg("refine"), py::arg("loss"), py::arg("loss_scale"),
+      py::arg("rotation_scale"), py::arg("max_iterations"), py::arg("min_rotation_deg"), py::arg("max_rotation_deg"),
+      py::arg("min_axis_spread_deg"), py::arg("max_angle_mismatch_deg"), py::arg("max_screw_mismatch_mm"),
+      py::arg("rigidity_tolerance"));
+
+  m.def(
+      "solve_axzb",
+      [](const py::object& A_obj, const py::object& B_obj, const std::string& method, bool refine,
+         const std::string& loss, double loss_scale, double rotation_scale, int max_iterations,
+         double min_axis_spread_deg, double max_angle_mismatch_deg, double max_screw_mismatch_mm,
+         double rigidity_tolerance) {
+        const auto A = poses_from_array(A_obj, "A");
+        const auto B = poses_from_array(B_obj, "B");
+        AxzbOptions o;
+        o.method = axzb_method_from_string(method);
+        o.refine = refine_options(refine, loss, loss_scale, rotation_scale, max_iterations);
+        o.min_axis_spread_deg = min_axis_spread_deg;
+        o.max_angle_mismatch_deg = max_angle_mismatch_deg;
+        o.max_screw_mismatch_mm = max_screw_mismatch_mm;
+        o.rigidity_tolerance = rigidity_tolerance;
+        py::gil_scoped_release release;
+        return solve_axzb(A, B, o);
+      },
+      py::arg("A"), py::arg("B"), py::arg("method"), py::arg("refine"), py::arg("loss"), py::arg("loss_scale"),
+      py::arg("rotation_scale"), py::arg("max_iterations"), py::arg("min_axis_spread_deg"),
+      py::arg("max_angle_mismatch_deg"), py::arg("max_screw_mismatch_mm"), py::arg("rigidity_tolerance"));
+}
+
+}  // namespace gbec::python

@@ -1,0 +1,313 @@
+"""Classic robot-pose hand-eye calibration: the AX = XB and AX = ZB baselines (Liu et al. §IV-C).
+
+Conventions
+-----------
+Every transform ``T_a_b`` is a (4, 4) homogeneous matrix that maps coordinates in frame ``b`` into
+frame ``a``: ``p_a = T_a_b @ p_b``. Translations are in mm; every rotation returned is orthonormal
+with det +1.
+
+``T_base_eff[i]``
+    The end effector (flange) in the robot base, from the robot's forward kinematics.
+``T_cam_marker[i]``
+    The marker in the camera (tracker) frame, as the tracker reports it.
+
+Setups
+------
+``"marker-in-hand"`` (the GBEC setting: tracker fixed, marker on the tool)
+    ``T_base_eff[i] @ T_eff_marker = T_base_cam @ T_cam_marker[i]``; unknowns ``T_eff_marker``
+    and ``T_base_cam``.
+``"camera-in-hand"`` (camera on the end effector, marker fixed)
+    ``T_base_eff[i] @ T_eff_camera @ T_cam_marker[i] = T_base_marker``; unknowns ``T_eff_camera``
+    and ``T_base_marker``.
+
+AX = XB methods work on motion pairs ``A = T_base_eff[j]^-1 @ T_base_eff[i]`` and
+``B = B'[j] @ B'[i]^-1`` with ``B' = T_cam_marker^-1`` (marker in hand) or ``T_cam_marker`` (camera
+in hand), exactly the pairs OpenCV's ``calibrateHandEye`` forms; the world-side transform is then
+fitted. AX = ZB methods solve ``T_base_eff[i] @ X = Z @ B[i]`` on the poses directly.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+from numpy.typing import ArrayLike
+
+from gbec import _core
+
+HandEyeResult = _core.HandEyeResult
+AxxbResult = _core.AxxbResult
+AxzbResult = _core.AxzbResult
+
+AXXB_METHODS = ("tsai1989", "park1994", "horaud1995", "andreff1999", "daniilidis1999")
+AXZB_METHODS = ("shah2013", "li2010", "ernst2012")
+METHODS = AXXB_METHODS + AXZB_METHODS
+SETUPS = ("marker-in-hand", "camera-in-hand")
+PAIRS = ("all", "consecutive")
+LOSSES = ("none", "huber", "cauchy")
+
+__all__ = [
+    "AXXB_METHODS",
+    "AXZB_METHODS",
+    "LOSSES",
+    "METHODS",
+    "PAIRS",
+    "SETUPS",
+    "AxxbResult",
+    "AxzbResult",
+    "HandEyeResult",
+    "handeye",
+    "solve_axxb",
+    "solve_axzb",
+]
+
+
+def _choice(value: str, allowed: tuple[str, ...], what: str) -> str:
+    if value not in allowed:
+        raise ValueError(f"unknown {what} {value!r}; choose one of: {', '.join(allowed)}")
+    return value
+
+
+def _poses(value: ArrayLike) -> np.ndarray:
+    return np.ascontiguousarray(np.asarray(value, dtype=float))
+
+
+def _loss(loss: str | None) -> str:
+    return _choice("none" if loss is None else loss, LOSSES, "loss")
+
+
+def handeye(
+    T_base_eff: ArrayLike,
+    T_cam_marker: ArrayLike,
+    setup: str = "marker-in-hand",
+    method: str = "park1994",
+    pairs: str = "all",
+    refine: bool = False,
+    *,
+    loss: str | None = None,
+    loss_scale: float = 1.0,
+    rotation_scale: float = 100.0,
+    max_iterations: int = 100,
+    min_rotation_deg: float = 1.0,
+    max_rotation_deg: float = 179.0,
+    min_axis_spread_deg: float = 1.0,
+    max_angle_mismatch_deg: float = 5.0,
+    max_screw_mismatch_mm: float = 10.0,
+    diagnose_residual_mm: float = 5.0,
+    rigidity_tolerance: float = 1e-6,
+) -> HandEyeResult:
+    """Hand-eye calibration from robot poses and tracker measurements.
+
+    Parameters
+    ----------
+    T_base_eff : (N, 4, 4) array_like
+        End-effector poses in the robot base (``p_base = T_base_eff[i] @ p_eff``), mm. N >= 3.
+    T_cam_marker : (N, 4, 4) array_like
+        Marker poses in the camera frame (``p_cam = T_cam_marker[i] @ p_marker``), mm, in the same
+        order as ``T_base_eff``.
+    setup : {"marker-in-hand", "camera-in-hand"}
+        Marker on the end effector and camera fixed (GBEC's setting), or the reverse. See the
+        module docstring for the equations.
+    method : str
+        AX = XB on motion pairs: ``"tsai1989"`` (Tsai & Lenz), ``"park1994"`` (Park & Martin;
+        the default: log-map least squares, no small-angle linearisation), ``"horaud1995"``
+        (Horaud & Dornaika, quaternions), ``"andreff1999"`` (Andreff et al., Kronecker),
+        ``"daniilidis1999"`` (dual quaternions). AX = ZB on the poses: ``"shah2013"``,
+        ``"li2010"``, ``"ernst2012"`` (QR24: the raw non-orthogonal 24-unknown solution is in
+        ``.raw_eff_sensor`` / ``.raw_base_world``).
+    pairs : {"all", "consecutive"}
+        AX = XB motion pairs: every i < j (N(N-1)/2, as OpenCV) or (i, i+1) only.
+    refine : bool
+        Refine both transforms jointly with Ceres on SE(3) x SE(3), minimising the per-pose
+        residuals below (rotation in rad times ``rotation_scale`` mm, translation in mm).
+    loss : {None, "none", "huber", "cauchy"}
+        Robust loss of the refinement, with scale ``loss_scale`` (mm).
+    rotation_scale : float
+        mm that one radian of rotation residual counts as (refinement, and the world-side fit
+        of AX = XB methods).
+    min_rotation_deg, max_rotation_deg : float
+        Motions rotating less (no rotation information) or more (quaternion sign ambiguous near
+        180 deg) on either side are skipped and counted.
+    min_axis_spread_deg : float
+        Rotation axes closer together than this count as parallel (rank 1: refused).
+    max_angle_mismatch_deg, max_screw_mismatch_mm : float
+        Refuse motions whose two sides disagree in rotation angle or screw translation (median):
+        a conjugation ``A = X B X^-1`` keeps both, so a mismatch means the poses do not belong
+        together. ``math.inf`` disables.
+    diagnose_residual_mm : float
+        If the median per-pose residual exceeds this, the other readings of the input (either
+        list inverted) are tried; when one fits ten times better the call fails and names it.
+    rigidity_tolerance : float
+        Refuse poses whose rotation block is off orthonormal by more (max ``|R^T R - I|``).
+
+    Returns
+    -------
+    HandEyeResult
+        ``.T_eff_marker`` and ``.T_base_cam`` (marker in hand) or ``.T_eff_camera`` and
+        ``.T_base_marker`` (camera in hand), (4, 4), mm. ``.rotation_residuals`` (N,) rad and
+        ``.translation_residuals`` (N,) mm: per pose, the marker pose in the base by the robot
+        chain against the camera chain (angle between them, distance between the marker
+        origins). ``.pairs_used``, ``.pairs_skipped`` (``_small_rotation``, ``_near_180``),
+        ``.pairs_total``; ``.rotation_rank``, ``.rotation_condition``,
+        ``.rotation_singular_values``, ``.axis_spread_deg``; ``.refined``.
+
+    Raises
+    ------
+    ValueError
+        Wrong shapes, fewer than 3 poses, different counts, non-finite or non-rigid poses (the
+        message gives the index and by how much), unknown names, inconsistent or mis-conventioned
+        input.
+    gbec.DegenerateGeometryError
+        Too few usable motions or all rotation axes parallel: the message gives the rank of the
+        rotation system and the motion to add.
+
+    Notes
+    -----
+    OpenCV equivalents (same motion pairs, same results for the AX = XB methods)::
+
+        # marker in hand
+        R, t = cv2.calibrateHandEye(T_base_eff[:, :3, :3], T_base_eff[:, :3, 3],
+                                    inv(T_cam_marker)[:, :3, :3], inv(T_cam_marker)[:, :3, 3], method=...)
+        # -> (R, t) = T_eff_marker.  Camera in hand: pass T_cam_marker itself -> T_eff_camera.
+    """
+    _choice(setup, SETUPS, "setup")
+    _choice(method, METHODS, "method")
+    _choice(pairs, PAIRS, "pairs")
+    return _core.handeye(
+        _poses(T_base_eff),
+        _poses(T_cam_marker),
+        setup,
+        method,
+        pairs,
+        bool(refine),
+        _loss(loss),
+        float(loss_scale),
+        float(rotation_scale),
+        int(max_iterations),
+        float(min_rotation_deg),
+        float(max_rotation_deg),
+        float(min_axis_spread_deg),
+        float(max_angle_mismatch_deg),
+        float(max_screw_mismatch_mm),
+        float(diagnose_residual_mm),
+        float(rigidity_tolerance),
+    )
+
+
+def solve_axxb(
+    A: ArrayLike,
+    B: ArrayLike,
+    method: str = "park1994",
+    refine: bool = False,
+    *,
+    loss: str | None = None,
+    loss_scale: float = 1.0,
+    rotation_scale: float = 100.0,
+    max_iterations: int = 100,
+    min_rotation_deg: float = 1.0,
+    max_rotation_deg: float = 179.0,
+    min_axis_spread_deg: float = 1.0,
+    max_angle_mismatch_deg: float = 5.0,
+    max_screw_mismatch_mm: float = 10.0,
+    rigidity_tolerance: float = 1e-6,
+) -> AxxbResult:
+    """Solve ``A[k] @ X = X @ B[k]`` for X over K >= 2 given motions.
+
+    Parameters
+    ----------
+    A, B : (K, 4, 4) array_like
+        The motions on the two sides (mm), e.g. robot motions ``T_base_eff[j]^-1 @ T_base_eff[i]``
+        and the matching sensor motions. Motions rotating less than ``min_rotation_deg`` or more
+        than ``max_rotation_deg`` are skipped and counted.
+    method : {"tsai1989", "park1994", "horaud1995", "andreff1999", "daniilidis1999"}
+    refine : bool
+        Ceres refinement of X on SE(3) over the residuals ``(X B_k)^-1 (A_k X)``.
+
+    Other keywords as in :func:`handeye`.
+
+    Returns
+    -------
+    AxxbResult
+        ``.transform`` (4, 4) X; ``.rotation_residuals`` (rad) / ``.translation_residuals`` (mm)
+        of ``(X B_k)^-1 (A_k X)`` per used motion; ``.used_motions``; the pair counts and the
+        rotation system as in :func:`handeye`.
+
+    Notes
+    -----
+    ``cv2.calibrateHandEye`` takes poses, not motions: with ``Hg = T_base_gripper`` and
+    ``Hc = T_cam_target`` it forms ``A = Hg[j]^-1 Hg[i]``, ``B = Hc[j] Hc[i]^-1`` for all i < j.
+    """
+    _choice(method, AXXB_METHODS, "AX = XB method")
+    return _core.solve_axxb(
+        _poses(A),
+        _poses(B),
+        method,
+        bool(refine),
+        _loss(loss),
+        float(loss_scale),
+        float(rotation_scale),
+        int(max_iterations),
+        float(min_rotation_deg),
+        float(max_rotation_deg),
+        float(min_axis_spread_deg),
+        float(max_angle_mismatch_deg),
+        float(max_screw_mismatch_mm),
+        float(rigidity_tolerance),
+    )
+
+
+def solve_axzb(
+    A: ArrayLike,
+    B: ArrayLike,
+    method: str = "shah2013",
+    refine: bool = False,
+    *,
+    loss: str | None = None,
+    loss_scale: float = 1.0,
+    rotation_scale: float = 100.0,
+    max_iterations: int = 100,
+    min_axis_spread_deg: float = 1.0,
+    max_angle_mismatch_deg: float = 5.0,
+    max_screw_mismatch_mm: float = 10.0,
+    rigidity_tolerance: float = 1e-6,
+) -> AxzbResult:
+    """Solve ``A[i] @ X = Z @ B[i]`` for X and Z over N >= 3 poses (robot-world/hand-eye).
+
+    Parameters
+    ----------
+    A, B : (N, 4, 4) array_like
+        Poses (mm). For QR24 with a non-orthogonal tracker raise ``rigidity_tolerance`` so
+        that ``B`` is accepted.
+    method : {"shah2013", "li2010", "ernst2012"}
+        ``"li2010"`` and ``"ernst2012"`` (QR24) solve the same 24-unknown linear system; Li keeps its
+        translations and orthonormalises the rotations (as OpenCV), QR24 orthonormalises and
+        re-solves the translations, and returns the raw solution in ``.raw_x`` / ``.raw_z``.
+
+    Other keywords as in :func:`handeye`.
+
+    Returns
+    -------
+    AxzbResult
+        ``.transform_x``, ``.transform_z`` (4, 4); ``.raw_x``, ``.raw_z`` (4, 4) before
+        orthonormalisation with ``.non_orthogonality_x`` / ``_z`` (max ``|sigma_i - 1|``);
+        per-pose residuals of ``(Z B_i)^-1 (A_i X)``; the rotation system of the pose pairs (0, j).
+
+    Notes
+    -----
+    ``cv2.calibrateRobotWorldHandEye(R_world2cam=A, R_base2gripper=B)`` returns
+    ``R_base2world = X`` and ``R_gripper2cam = Z`` for the same A, B (methods SHAH, LI).
+    """
+    _choice(method, AXZB_METHODS, "AX = ZB method")
+    return _core.solve_axzb(
+        _poses(A),
+        _poses(B),
+        method,
+        bool(refine),
+        _loss(loss),
+        float(loss_scale),
+        float(rotation_scale),
+        int(max_iterations),
+        float(min_axis_spread_deg),
+        float(max_angle_mismatch_deg),
+        float(max_screw_mismatch_mm),
+        float(rigidity_tolerance),
+    )
+
