@@ -2,8 +2,8 @@
 
 50 seeded marker-in-hand poses (1225 motion pairs, every pair rotating less than 120 deg) with
 0.2 mm / 1 mrad tracker noise. For each method: median wall time per call of
-``gbec.handeye(..., min_rotation_deg=0)`` (same pairs as OpenCV; includes the numpy conversion, the
-checks, the world-side fit and the per-pose residuals) and of ``cv2.calibrateHandEye`` /
+``gbec.handeye`` given the pairs OpenCV uses (all of them; for Tsai, OpenCV's 17-116 deg filter),
+including the numpy conversion, the checks, the world-side fit and the per-pose residuals, and of ``cv2.calibrateHandEye`` /
 ``cv2.calibrateRobotWorldHandEye`` (including its list-of-arrays conversion), their ratio, and the
 difference between the two results. Also ``refine=True`` and QR24, which OpenCV does not have.
 
@@ -108,14 +108,19 @@ def main() -> int:
     ]
     worst = math.inf
     for method, flag in rows:
-        def ours(method=method):
-            return gbec.handeye(T_base_eff, T_cam_marker, method=method, min_rotation_deg=0.0)
+        # OpenCV >= 4.10 drops Tsai motions outside [17.25, 116.42] deg (|2 sin(theta/2)| in [0.3, 1.7]);
+        # its other methods keep all pairs. Give gbec the same pairs.
+        lo, hi = ((math.degrees(2 * math.asin(0.15)), math.degrees(2 * math.asin(0.85))) if method == "tsai1989"
+                  else (0.0, 180.0))
+
+        def ours(method=method, lo=lo, hi=hi):
+            return gbec.handeye(T_base_eff, T_cam_marker, method=method, min_rotation_deg=lo, max_rotation_deg=hi)
 
         def theirs(flag=flag):
             return cv2.calibrateHandEye(*cv_args, method=flag)
 
         r = ours()
-        assert r.pairs_used == n_pairs
+        assert method == "tsai1989" or r.pairs_used == n_pairs
         R, t = theirs()
         dR, dt = difference(r.T_eff_marker, transform(R, t.ravel()))
         tg, tc = median_time(ours, args.repeats), median_time(theirs, args.repeats)

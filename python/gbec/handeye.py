@@ -161,12 +161,19 @@ def handeye(
 
     Notes
     -----
-    OpenCV equivalents (same motion pairs, same results for the AX = XB methods)::
+    OpenCV equivalents (``cv2.calibrateHandEye`` forms the same i < j motions)::
 
-        # marker in hand
+        # marker in hand: OpenCV's "gripper2base" = T_base_eff, "target2cam" = inv(T_cam_marker)
         R, t = cv2.calibrateHandEye(T_base_eff[:, :3, :3], T_base_eff[:, :3, 3],
                                     inv(T_cam_marker)[:, :3, :3], inv(T_cam_marker)[:, :3, 3], method=...)
-        # -> (R, t) = T_eff_marker.  Camera in hand: pass T_cam_marker itself -> T_eff_camera.
+        # -> (R, t) = T_eff_marker ("cam2gripper").
+        # camera in hand: "target2cam" = T_cam_marker itself -> T_eff_camera.
+
+    OpenCV keeps every pair for Park, Horaud, Andreff and Daniilidis (gbec agrees to ~1e-12 with
+    ``min_rotation_deg=0, max_rotation_deg=180``); for Tsai, OpenCV >= 4.10 keeps only motions of
+    17.25 to 116.42 deg (``|2 sin(theta/2)|`` in [0.3, 1.7]) — pass those limits to reproduce it.
+    OpenCV's documented eye-to-hand recipe (inverted robot poses, output ``T_base_cam``) solves a
+    different least-squares problem: equal without noise, not with it.
     """
     _choice(setup, SETUPS, "setup")
     _choice(method, METHODS, "method")

@@ -197,25 +197,33 @@ def tsai_parameter(R: np.ndarray) -> np.ndarray:
     return np.array([R[2, 1] - R[1, 2], R[0, 2] - R[2, 0], R[1, 0] - R[0, 1]]) / (4.0 * w * w)
 
 
-def test_tsai_is_the_least_squares_solution_of_eq12_and_close_to_opencv() -> None:
-    """OpenCV 5.1's Tsai does not minimise its own eq. 12 system once there is noise (its residual is
-    higher than the lstsq solution's); gbec's equals numpy's lstsq to 1e-9. Without noise both are exact."""
-    rng = np.random.default_rng(201)
-    X, _, T_base_eff, T_cam_marker = marker_in_hand(rng, 20)
-    r0 = gbec.handeye(T_base_eff, T_cam_marker, method="tsai1989", min_rotation_deg=0.0)
-    assert_rigid_close(r0.T_eff_marker, cv_hand_eye(T_base_eff, inv(T_cam_marker), "tsai1989"), 1e-9, 1e-9)
+# OpenCV >= 4.10 (PR #24897) drops Tsai motions with |2 sin(theta/2)| < 0.3 or > 1.7 on either side,
+# i.e. rotations outside [17.25, 116.42] deg; its other methods keep every pair.
+CV_TSAI_MIN_DEG = math.degrees(2 * math.asin(0.15))
+CV_TSAI_MAX_DEG = math.degrees(2 * math.asin(0.85))
 
-    noisy = add_noise(rng, T_cam_marker, 1e-3, 0.2)
-    r = gbec.handeye(T_base_eff, noisy, method="tsai1989", min_rotation_deg=0.0, max_rotation_deg=180.0)
-    assert r.pairs_skipped == 0
-    M, b = tsai_system(T_base_eff, inv(noisy))
-    p_lstsq = np.linalg.lstsq(M, b, rcond=None)[0]
-    p_gbec = tsai_parameter(r.T_eff_marker[:3, :3])
-    np.testing.assert_allclose(p_gbec, p_lstsq, atol=1e-9)
-    cv = cv_hand_eye(T_base_eff, inv(noisy), "tsai1989")
-    p_cv = tsai_parameter(cv[:3, :3])
-    assert np.linalg.norm(M @ p_gbec - b) <= np.linalg.norm(M @ p_cv - b)
-    assert rot_err(r.T_eff_marker[:3, :3], cv[:3, :3]) < 1e-4  # the documented divergence stays small
+
+@pytest.mark.parametrize("noise", [0.0, 1.0])
+@pytest.mark.parametrize("setup", ["marker-in-hand", "camera-in-hand"])
+def test_tsai_equals_opencv_on_its_pair_selection_and_numpy_lstsq(setup: str, noise: float) -> None:
+    rng = np.random.default_rng(201)
+    _, _, T_base_eff, T_cam_marker = marker_in_hand(rng, 20, tilt_deg=70.0)
+    if setup == "camera-in-hand":
+        T_eff_camera, T_base_marker = random_transform(rng, 80.0), random_transform(rng, 800.0)
+        T_cam_marker = np.array([inv(T_eff_camera) @ inv(T) @ T_base_marker for T in T_base_eff])
+    T_cam_marker = add_noise(rng, T_cam_marker, 1e-3 * noise, 0.2 * noise)
+    target2cam = inv(T_cam_marker) if setup == "marker-in-hand" else T_cam_marker
+    r = gbec.handeye(T_base_eff, T_cam_marker, setup=setup, method="tsai1989", min_rotation_deg=CV_TSAI_MIN_DEG,
+                     max_rotation_deg=CV_TSAI_MAX_DEG)
+    assert r.pairs_skipped_small_rotation > 0 and r.pairs_skipped_near_180 > 0  # both limits are exercised
+    assert_rigid_close(r.T_eff_sensor, cv_hand_eye(T_base_eff, target2cam, "tsai1989"), 1e-6, 1e-6)
+
+    # Independently: numpy's lstsq of Tsai & Lenz eq. 12 over all pairs (no filter at all).
+    r_all = gbec.handeye(T_base_eff, T_cam_marker, setup=setup, method="tsai1989", min_rotation_deg=0.0,
+                         max_rotation_deg=180.0)
+    M, b = tsai_system(T_base_eff, target2cam)
+    np.testing.assert_allclose(tsai_parameter(r_all.T_eff_sensor[:3, :3]), np.linalg.lstsq(M, b, rcond=None)[0],
+                               atol=1e-9)
 
 
 @pytest.mark.parametrize("noise", [0.0, 1.0])
