@@ -58,7 +58,7 @@ AxzbEstimate shah2013(const Poses& A, const Poses& B) {
   AxzbEstimate e;
   const Eigen::Matrix3d Rx = normalize_rotation(Mx, "shah2013"), Rz = normalize_rotation(Mz, "shah2013");
   Eigen::Vector3d tx, tz;
-  solve_axzb_translations(A, B, Rx, Rz, tx, tz);
+  solve_axzb_translations(A, B, Rz, tx, tz);
   e.X.linear() = Rx;
   e.X.translation() = tx;
   e.Z.linear() = Rz;
@@ -172,7 +172,7 @@ AxzbEstimate li2010(const Poses& A, const Poses& B, bool reestimate_translations
   e.Z.linear() = normalize_rotation(Mz, who);
   if (reestimate_translations) {
     Eigen::Vector3d tx, tz;
-    solve_axzb_translations(A, B, e.X.linear(), e.Z.linear(), tx, tz);
+    solve_axzb_translations(A, B, e.Z.linear(), tx, tz);
     e.X.translation() = tx;
     e.Z.translation() = tz;
   } else {
@@ -184,8 +184,8 @@ AxzbEstimate li2010(const Poses& A, const Poses& B, bool reestimate_translations
 
 }  // namespace
 
-void solve_axzb_translations(const Poses& A, const Poses& B, const Eigen::Matrix3d& Rx, const Eigen::Matrix3d& Rz,
-                             Eigen::Vector3d& tx, Eigen::Vector3d& tz) {
+void solve_axzb_translations(const Poses& A, const Poses& B, const Eigen::Matrix3d& Rz, Eigen::Vector3d& tx,
+                             Eigen::Vector3d& tz) {
   // Rows [R_Ai, −I] [t_X; t_Z] = R_Z t_Bi − t_Ai.
   Eigen::Matrix3d SRa = Eigen::Matrix3d::Zero(), SRaRa = Eigen::Matrix3d::Zero();
   Eigen::Matrix<double, 6, 1> r = Eigen::Matrix<double, 6, 1>::Zero();
@@ -200,7 +200,6 @@ void solve_axzb_translations(const Poses& A, const Poses& B, const Eigen::Matrix
   Eigen::Matrix<double, 6, 6> N;
   N << SRaRa, -SRa.transpose(), -SRa, n * Eigen::Matrix3d::Identity();
   const Eigen::Matrix<double, 6, 1> y = solve_normal_axzb<6>(N, r, "translations of X and Z");
-  (void)Rx;
   tx = y.head<3>();
   tz = y.tail<3>();
 }

@@ -74,9 +74,10 @@ struct AxzbEstimate {
 };
 /// The closed-form AX = ZB solvers on poses (N >= 3).
 AxzbEstimate axzb_closed_form(AxzbMethod method, const Poses& A, const Poses& B);
-/// Translations of X and Z minimising Σ ‖R_Ai t_X + t_Ai − R_Z t_Bi − t_Z‖² for fixed rotations.
-void solve_axzb_translations(const Poses& A, const Poses& B, const Eigen::Matrix3d& Rx, const Eigen::Matrix3d& Rz,
-                             Eigen::Vector3d& tx, Eigen::Vector3d& tz);
+/// Translations of X and Z minimising Σ ‖R_Ai t_X + t_Ai − R_Z t_Bi − t_Z‖² for a fixed R_Z (R_X does
+/// not enter the translation rows).
+void solve_axzb_translations(const Poses& A, const Poses& B, const Eigen::Matrix3d& Rz, Eigen::Vector3d& tx,
+                             Eigen::Vector3d& tz);
 
 /// Motions of all pose pairs i < j: A_j⁻¹ A_i and B'_j B'_i⁻¹ (as OpenCV), or consecutive ones.
 std::vector<Motion> pose_pair_motions(const Poses& A, const Poses& B_inverse_side, bool consecutive);
