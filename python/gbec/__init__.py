@@ -11,7 +11,7 @@ from gbec.calibration import CalibrationResult, analyse_observability, calibrate
 from gbec.digitization import Digitization
 from gbec.errors import DegenerateGeometryError, GbecError, InputError
 from gbec.handeye import AxxbResult, AxzbResult, HandEyeResult, handeye, solve_axxb, solve_axzb
-from gbec.line_fit import LineFit, fit_line
+from gbec.line_fit import LineFit, fit_line, fit_line_robust
 from gbec.registration import RegistrationResult, register_points
 from gbec.tool import Tool
 from gbec import io
@@ -36,6 +36,7 @@ __all__ = [
     "calibrate",
     "digitize",
     "fit_line",
+    "fit_line_robust",
     "handeye",
     "io",
     "landmark_touch",

@@ -9,7 +9,7 @@ from gbec._arrays import as_float_array
 
 LineFit = _core.LineFit
 
-__all__ = ["LineFit", "fit_line"]
+__all__ = ["LineFit", "fit_line", "fit_line_robust"]
 
 
 def fit_line(points: ArrayLike, weights: ArrayLike | None = None) -> LineFit:
@@ -39,4 +39,43 @@ def fit_line(points: ArrayLike, weights: ArrayLike | None = None) -> LineFit:
     """
     return _core.fit_line(
         as_float_array(points, "points"), None if weights is None else as_float_array(weights, "weights")
+    )
+
+
+def fit_line_robust(
+    points: ArrayLike,
+    loss: str = "huber",
+    loss_scale: float = 2.0,
+    sigma_mm: float | None = None,
+    outlier_threshold: float = 3.0,
+) -> LineFit:
+    """Robust total-least-squares line fit by iteratively reweighted least squares.
+
+    Each iteration weights the points by the robust loss of their perpendicular distance in
+    units of the noise sigma (re-estimated by MAD from the current line unless ``sigma_mm`` is
+    given), so that a probe slip neither tilts the line nor, since the extent is taken over the
+    unflagged points only, stretches it.
+
+    Parameters
+    ----------
+    points : (N, 3) array_like
+        Points, mm; N >= 2.
+    loss : {"huber", "cauchy", "none"}
+        Robust loss; "none" gives the plain TLS fit.
+    loss_scale : float
+        Loss threshold in units of sigma (Huber's k; default 2).
+    sigma_mm : float, optional
+        Per-axis noise sigma, mm; estimated robustly when omitted.
+    outlier_threshold : float
+        Points farther than this many sigma from the line are flagged in ``.outliers``.
+
+    Returns
+    -------
+    LineFit
+        As :func:`fit_line`, with ``.weights`` the final IRLS weights, ``.sigma`` the robust
+        sigma (mm) and ``.outliers`` the flagged point indices.
+    """
+    return _core.fit_line_robust(
+        as_float_array(points, "points"), loss, float(loss_scale),
+        None if sigma_mm is None else float(sigma_mm), float(outlier_threshold),
     )

@@ -421,3 +421,25 @@ def test_example_truth_file_is_a_rigid_transform():
     assert np.allclose(truth[:3, :3].T @ truth[:3, :3], np.eye(3), atol=1e-12)
     assert np.allclose(truth[3], [0, 0, 0, 1])
     json.dumps(truth.tolist())
+
+
+def test_fit_line_robust_ignores_a_probe_slip(rng):
+    d = np.array([1.0, 2.0, 2.0]) / 3.0
+    t = np.linspace(0.0, 30.0, 52)
+    clean = np.array([5.0, -3.0, 2.0]) + np.outer(t, d) + rng.normal(scale=0.05, size=(52, 3))
+    pts = clean.copy()
+    pts[20] += [0.0, 3.0, -1.5]  # slip 3.35 mm off the line
+    pts[51] += 4.0 * d + [0.0, 2.0, -2.0]  # slip past the end: must not stretch the extent
+    plain = gbec.fit_line(pts)
+    robust = gbec.fit_line_robust(pts)
+    assert list(robust.outliers) == [20, 51]
+    # Against the fit of the same points without the slips (noise alone tilts it ~0.1 deg):
+    reference = gbec.fit_line(clean).direction
+    angle = lambda u: np.degrees(np.arccos(min(1.0, abs(u @ reference))))  # noqa: E731
+    assert angle(robust.direction) < 0.03
+    assert angle(plain.direction) > 0.3
+    assert robust.length == pytest.approx(30.0 * (50 / 51), abs=0.3)
+    assert robust.sigma == pytest.approx(0.05, rel=0.35)
+    assert robust.weights[20] < 0.2 and np.median(robust.weights) == pytest.approx(1.0)
+    with pytest.raises(ValueError, match="loss"):
+        gbec.fit_line_robust(pts, loss="tukey")
