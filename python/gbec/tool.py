@@ -20,6 +20,7 @@ from __future__ import annotations
 import json
 import math
 import os
+import re
 import tomllib
 from collections.abc import Mapping, Sequence
 from pathlib import Path
@@ -194,7 +195,8 @@ class Tool:
         except InputError:
             raise
         except ValueError as e:
-            raise InputError(path, str(e)) from None
+            line = _locate(text, str(e)) if path.suffix.lower() != ".json" else None
+            raise InputError(path, str(e), line=line) from None
 
     @classmethod
     def from_dict(cls, data: Mapping[str, Any]) -> Tool:
@@ -260,6 +262,57 @@ class Tool:
         else:
             text = _to_toml(d)
         atomic_write(path, text)
+
+
+def _line_of(text: str, section: str | None, key: str | None) -> int | None:
+    """1-based line of ``key = ...`` inside ``[section]`` (top level for None), or of the
+    section header when ``key`` is None; None when not found."""
+    current: str | None = None
+    for lineno, raw in enumerate(text.splitlines(), start=1):
+        line = raw.split("#", 1)[0].strip()
+        m = re.fullmatch(r"\[\s*([^\]]+?)\s*\]", line)
+        if m:
+            current = m.group(1).strip().strip('"')
+            if key is None and current == section:
+                return lineno
+            continue
+        if key is not None and current == section:
+            m = re.match(r'\s*("?)([^"=]+?)\1\s*=', line)
+            if m and m.group(2).strip() == key:
+                return lineno
+    return None
+
+
+def _locate(text: str, message: str) -> int | None:
+    """Best line for a validation message of Tool.from_dict or the C++ tool model."""
+    candidates: list[tuple[str | None, str | None]] = []
+    m = re.search(r"\b(landmarks|grooves)\.([^\s.,;:]+)", message)
+    if m:
+        candidates.append((m.group(1), m.group(2)))
+    m = re.search(r"\bgroove '([^']+)'", message)
+    if m:
+        candidates.append(("grooves", m.group(1)))
+    m = re.search(r"\blandmark '([^']+)'", message)
+    if m:
+        candidates += [("landmarks", m.group(1)), ("flange", None)]
+    m = re.search(r"the name '([^']+)' is used twice", message)
+    if m:
+        candidates += [("grooves", m.group(1)), ("landmarks", m.group(1))]
+    m = re.search(r"unknown key\(s\) ([^;,\s]+)", message)
+    if m:
+        candidates.append((None, m.group(1)))
+    m = re.search(r"\[(flange|landmarks|grooves)\]", message)
+    if m:
+        candidates.append((m.group(1), None))
+    if message.startswith("units"):
+        candidates.append((None, "units"))
+    if "circular flange" in message:
+        candidates.append(("flange", None))
+    for section, key in candidates:
+        line = _line_of(text, section, key)
+        if line is not None:
+            return line
+    return None
 
 
 def _toml_key(k: str) -> str:

@@ -243,10 +243,16 @@ def test_tool_file_units_in_metres(tmp_path):
     "text,fragment,line",
     [
         ('units = "mm"\n[landmarks]\na = [0, 0, 0\n', "invalid TOML", 3),
-        ('units = "inch"\n', "units must be 'mm' or 'm'", None),
-        ('colour = "red"\n', "unknown key(s) colour", None),
-        ("[grooves]\ng = { start = [0, 0, 0] }\n", "grooves.g must be", None),
-        ("[flange]\nradius = 10\nangles_deg = [0, 90]\n", "[flange] must have exactly", None),
+        ('name = "x"\nunits = "inch"\n', "units must be 'mm' or 'm'", 2),
+        ('colour = "red"\n', "unknown key(s) colour", 1),
+        ("[grooves]\ng = { start = [0, 0, 0] }\n", "grooves.g must be", 2),
+        ("[flange]\nradius = 10\nangles_deg = [0, 90]\n", "[flange] must have exactly", 1),
+        ("[landmarks]\na = [0, 0, 0]\nb = [1, 0]\nc = [0, 1, 0]\n", "landmarks.b must be 3 numbers", 3),
+        ("[landmarks]\na = [0, 0, 0]\nb = [1, 0, 0]\nc = [0, 1, 0]\n[grooves]\nb = { start = \"a\", end = \"c\" }\n",
+         "the name 'b' is used twice", 6),
+        ("[landmarks]\na = [0, 0, 0]\nb = [1, 0, 0]\nc = [0, 1, 0]\n[grooves]\ng = { start = \"a\", end = \"q\" }\n",
+         "names landmark 'q'", 6),
+        ("[landmarks]\na = [0, 0, 0]\nb = [1, 0, 0]\nc = [2, 0, 0]\n", "collinear", None),
     ],
 )
 def test_tool_file_errors_name_path_and_line(tmp_path, text, fragment, line):
