@@ -201,9 +201,9 @@ def test_session_too_few_valid_frames(tmp_path, clean):
 @pytest.mark.parametrize(
     "body, message",
     [
-        ('units = "mm"\n[landmarks]\nA = [0, 0, 0]\nB = [1, 0, 0]\nC = [0, 1]\n', r"t.toml: landmarks.C must be 3 numbers"),
+        ('units = "mm"\n[landmarks]\nA = [0, 0, 0]\nB = [1, 0, 0]\nC = [0, 1]\n', r"t.toml:5: landmarks.C must be 3 numbers"),
         ('[landmarks]\nA = [0, 0, 0]\nB = [9, 0, 0]\nC = [0, 9, 0]\n[grooves]\nG1 = { start = "A", end = "Z" }\n',
-         r"t.toml: groove 'G1' end names landmark 'Z', which the tool lacks; its landmarks are: A, B, C"),
+         r"t.toml:6: groove 'G1' end names landmark 'Z', which the tool lacks; its landmarks are: A, B, C"),
         ('[landmarks]\nA = [0, 0, 0]\nA = [1, 0, 0]\n', r"t.toml:3: invalid TOML"),
     ],
 )
