@@ -55,6 +55,18 @@ def print_calibration(result: gbec.CalibrationResult, out=None) -> None:
     if result.landmark_residuals:
         p("")
         p("landmark residuals (mm): " + ", ".join(f"{k} {v:.3f}" for k, v in result.landmark_residuals.items()))
+    p("")
+    if result.std_rotation_deg is not None:
+        r, t = result.std_rotation_deg, result.std_translation_mm
+        p(f"1-sigma about/along end-effector x, y, z: rotation {r[0]:.4f}, {r[1]:.4f}, {r[2]:.4f} deg; "
+          f"translation {t[0]:.4f}, {t[1]:.4f}, {t[2]:.4f} mm (noise sigma {result.sigma:.4f} mm)")
+    flagged = {k: v for k, v in result.outliers.items() if len(v)}
+    if flagged:
+        n = sum(len(v) for v in flagged.values())
+        total = sum(g.num_points for g in result.grooves) + len(result.landmark_residuals)
+        p(f"points beyond the outlier threshold ({n} of {total}; Gaussian noise alone flags 1-3%): "
+          + ", ".join(f"{k} {list(map(int, v))}" for k, v in flagged.items()))
+    p(f"observability: {result.observability.summary}")
 
 
 def _cmd_demo(args: argparse.Namespace) -> int:

@@ -449,3 +449,14 @@ def test_fit_line_robust_ignores_a_probe_slip(rng):
     assert robust.weights[20] < 0.2 and np.median(robust.weights) == pytest.approx(1.0)
     with pytest.raises(ValueError, match="loss"):
         gbec.fit_line_robust(pts, loss="tukey")
+
+
+def test_demo_refine_reports_uncertainty_and_observability(capsys):
+    from gbec.cli import main
+
+    assert main(["demo", "--method", "refine"]) == 0
+    out = capsys.readouterr().out
+    line = next(x for x in out.splitlines() if x.startswith("1-sigma about/along end-effector x, y, z"))
+    rot = [float(v) for v in line.split("rotation ")[1].split(" deg")[0].split(", ")]
+    assert len(rot) == 3 and all(0.0 < v < 0.2 for v in rot)
+    assert "observability: rank 6/6" in out
