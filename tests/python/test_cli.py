@@ -289,7 +289,6 @@ def _handeye_files(tmp_path, n=12, seed=9):
 
 
 def test_handeye_from_robot_pose_table_and_tracker_file(tmp_path, capsys):
-    pytest.importorskip("gbec.handeye")
     T_eff_marker, T_base_cam = _handeye_files(tmp_path)
     out = tmp_path / "he.json"
     assert main(["handeye", "--robot", str(tmp_path / "robot.csv"), "--tracker", str(tmp_path / "stations.csv"),
@@ -303,7 +302,6 @@ def test_handeye_from_robot_pose_table_and_tracker_file(tmp_path, capsys):
 
 
 def test_handeye_too_few_stations_exit_2(tmp_path, capsys):
-    pytest.importorskip("gbec.handeye")
     _handeye_files(tmp_path, n=3)
     out = tmp_path / "he.json"
     assert main(["handeye", "--robot", str(tmp_path / "robot.csv"), "--tracker", str(tmp_path / "stations.csv"),
