@@ -10,40 +10,6 @@ namespace gbec::python {
 
 namespace {
 
-// (N, 4, 4) array-like → N transforms. Shape, finiteness and the bottom row are checked here (naming
-// the index); the rotation blocks are checked for rigidity by the C++ solvers (with the amount).
-std::vector<Eigen::Isometry3d> poses_from_array(const py::handle& obj, const std::string& what) {
-  auto a = py::array_t<double, py::array::c_style | py::array::forcecast>::ensure(obj);
-  if (!a) throw py::value_error(what + " must be a numeric array of shape (N, 4, 4)");
-  if (a.ndim() != 3 || a.shape(1) != 4 || a.shape(2) != 4) {
-    std::ostringstream os;
-    os << what << " must have shape (N, 4, 4), got (";
-    for (py::ssize_t i = 0; i < a.ndim(); ++i) os << (i ? ", " : "") << a.shape(i);
-    os << (a.ndim() == 1 ? ",)" : ")");
-    throw py::value_error(os.str());
-  }
-  auto r = a.unchecked<3>();
-  std::vector<Eigen::Isometry3d> out(static_cast<std::size_t>(a.shape(0)));
-  for (py::ssize_t n = 0; n < a.shape(0); ++n) {
-    Eigen::Matrix4d m;
-    for (int i = 0; i < 4; ++i)
-      for (int j = 0; j < 4; ++j) m(i, j) = r(n, i, j);
-    if (!m.allFinite()) {
-      throw py::value_error(what + "[" + std::to_string(n) + "] contains a non-finite value; every pose must be finite");
-    }
-    const double off = (m.row(3) - Eigen::RowVector4d(0, 0, 0, 1)).cwiseAbs().maxCoeff();
-    if (off > 1e-9) {
-      std::ostringstream os;
-      os << what << "[" << n << "] is not a rigid transform: its bottom row is not [0, 0, 0, 1] (off by " << off << ")";
-      throw py::value_error(os.str());
-    }
-    Eigen::Isometry3d T = Eigen::Isometry3d::Identity();
-    T.matrix().topRows<3>() = m.topRows<3>();
-    out[static_cast<std::size_t>(n)] = T;
-  }
-  return out;
-}
-
 py::array_t<double> affine_to_array(const Eigen::Matrix<double, 3, 4>& m) {
   py::array_t<double> out({static_cast<py::ssize_t>(4), static_cast<py::ssize_t>(4)});
   auto w = out.mutable_unchecked<2>();
@@ -195,8 +161,8 @@ void bind_handeye(py::module_& m) {
          double rotation_scale, int max_iterations, double min_rotation_deg, double max_rotation_deg,
          double min_axis_spread_deg, double max_angle_mismatch_deg, double max_screw_mismatch_mm,
          double diagnose_residual_mm, double rigidity_tolerance) {
-        const auto A = poses_from_array(T_base_eff, "T_base_eff");
-        const auto B = poses_from_array(T_cam_marker, "T_cam_marker");
+        const auto A = poses_from_array(T_base_eff, "T_base_eff", /*check_rotation=*/false);
+        const auto B = poses_from_array(T_cam_marker, "T_cam_marker", /*check_rotation=*/false);
         HandEyeOptions o;
         o.setup = hand_eye_setup_from_string(setup);
         o.method = hand_eye_method_from_string(method);
@@ -224,8 +190,8 @@ void bind_handeye(py::module_& m) {
          const std::string& loss, double loss_scale, double rotation_scale, int max_iterations,
          double min_rotation_deg, double max_rotation_deg, double min_axis_spread_deg, double max_angle_mismatch_deg,
          double max_screw_mismatch_mm, double rigidity_tolerance) {
-        const auto A = poses_from_array(A_obj, "A");
-        const auto B = poses_from_array(B_obj, "B");
+        const auto A = poses_from_array(A_obj, "A", /*check_rotation=*/false);
+        const auto B = poses_from_array(B_obj, "B", /*check_rotation=*/false);
         AxxbOptions o;
         o.method = axxb_method_from_string(method);
         o.refine = refine_options(refine, loss, loss_scale, rotation_scale, max_iterations);
@@ -249,8 +215,8 @@ void bind_handeye(py::module_& m) {
          const std::string& loss, double loss_scale, double rotation_scale, int max_iterations,
          double min_axis_spread_deg, double max_angle_mismatch_deg, double max_screw_mismatch_mm,
          double rigidity_tolerance) {
-        const auto A = poses_from_array(A_obj, "A");
-        const auto B = poses_from_array(B_obj, "B");
+        const auto A = poses_from_array(A_obj, "A", /*check_rotation=*/false);
+        const auto B = poses_from_array(B_obj, "B", /*check_rotation=*/false);
         AxzbOptions o;
         o.method = axzb_method_from_string(method);
         o.refine = refine_options(refine, loss, loss_scale, rotation_scale, max_iterations);

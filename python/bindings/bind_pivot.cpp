@@ -15,24 +15,6 @@ PivotMethod pivot_method_from_string(const std::string& s) {
   throw std::invalid_argument("unknown pivot method '" + s + "'; choose 'algebraic' or 'sphere'");
 }
 
-std::vector<Eigen::Isometry3d> poses_from_array(const py::handle& obj, const std::string& what) {
-  auto a = py::array_t<double, py::array::c_style | py::array::forcecast>::ensure(obj);
-  if (!a) throw py::value_error(what + " must be a numeric array of shape (N, 4, 4)");
-  if (a.ndim() != 3 || a.shape(1) != 4 || a.shape(2) != 4) {
-    std::ostringstream os;
-    os << what << " must have shape (N, 4, 4), got (";
-    for (py::ssize_t i = 0; i < a.ndim(); ++i) os << (i ? ", " : "") << a.shape(i);
-    os << (a.ndim() == 1 ? ",)" : ")");
-    throw py::value_error(os.str());
-  }
-  std::vector<Eigen::Isometry3d> out;
-  out.reserve(static_cast<std::size_t>(a.shape(0)));
-  for (py::ssize_t i = 0; i < a.shape(0); ++i) {
-    out.push_back(isometry_from_array(a[py::int_(i)], what + "[" + std::to_string(i) + "]"));
-  }
-  return out;
-}
-
 }  // namespace
 
 void bind_pivot(py::module_& m) {

@@ -10,6 +10,7 @@
 #include <Eigen/Core>
 #include <Eigen/Geometry>
 #include <string>
+#include <vector>
 
 namespace gbec::python {
 
@@ -24,6 +25,11 @@ Eigen::VectorXd vector_from_array(const py::handle& obj, const std::string& what
 /// (4, 4) array-like → rigid transform; ValueError unless the bottom row is [0 0 0 1] and the
 /// rotation block is orthonormal with det +1 within `tolerance`.
 Eigen::Isometry3d isometry_from_array(const py::handle& obj, const std::string& what, double tolerance = 1e-6);
+/// (N, 4, 4) array-like → N rigid transforms, each checked as isometry_from_array does (the
+/// message names the index); `check_rotation = false` leaves the rotation blocks to a caller
+/// that checks them with its own tolerance.
+std::vector<Eigen::Isometry3d> poses_from_array(const py::handle& obj, const std::string& what,
+                                                bool check_rotation = true, double tolerance = 1e-6);
 /// 3×N → (N, 3) float64 array.
 py::array_t<double> points_to_array(const Eigen::Matrix3Xd& points);
 /// → (4, 4) float64 array.

@@ -52,6 +52,35 @@ Eigen::VectorXd vector_from_array(const py::handle& obj, const std::string& what
   return out;
 }
 
+namespace {
+// Checks one 4x4 pose: finite, bottom row [0 0 0 1] and, when asked, an orthonormal rotation
+// block with det +1 (all within `tolerance`).
+Eigen::Isometry3d checked_isometry(const Eigen::Matrix4d& m, const std::string& what, double tolerance,
+                                   bool check_rotation) {
+  if (!m.allFinite()) throw py::value_error(what + " contains a non-finite value; every pose must be finite");
+  const double off = (m.row(3) - Eigen::RowVector4d(0, 0, 0, 1)).cwiseAbs().maxCoeff();
+  if (off > tolerance) {
+    std::ostringstream os;
+    os << what << " is not a rigid transform: its bottom row is not [0, 0, 0, 1] (off by " << off << ")";
+    throw py::value_error(os.str());
+  }
+  const Eigen::Matrix3d R = m.topLeftCorner<3, 3>();
+  if (check_rotation) {
+    const double ortho = (R.transpose() * R - Eigen::Matrix3d::Identity()).cwiseAbs().maxCoeff();
+    if (ortho > tolerance || R.determinant() < 0.0) {
+      std::ostringstream os;
+      os << what << " is not a rigid transform: its rotation block is off orthonormal by " << ortho
+         << " (det " << R.determinant() << "; tolerance " << tolerance << ")";
+      throw py::value_error(os.str());
+    }
+  }
+  Eigen::Isometry3d T = Eigen::Isometry3d::Identity();
+  T.linear() = R;
+  T.translation() = m.topRightCorner<3, 1>();
+  return T;
+}
+}  // namespace
+
 Eigen::Isometry3d isometry_from_array(const py::handle& obj, const std::string& what, double tolerance) {
   auto a = checked(obj, what);
   if (a.ndim() != 2 || a.shape(0) != 4 || a.shape(1) != 4) {
@@ -61,22 +90,25 @@ Eigen::Isometry3d isometry_from_array(const py::handle& obj, const std::string& 
   auto r = a.unchecked<2>();
   for (int i = 0; i < 4; ++i)
     for (int j = 0; j < 4; ++j) m(i, j) = r(i, j);
-  if (!m.allFinite()) throw py::value_error(what + " contains non-finite values");
-  if ((m.row(3) - Eigen::RowVector4d(0, 0, 0, 1)).cwiseAbs().maxCoeff() > tolerance) {
-    throw py::value_error(what + " is not a rigid transform: its bottom row is not [0, 0, 0, 1]");
+  return checked_isometry(m, what, tolerance, true);
+}
+
+std::vector<Eigen::Isometry3d> poses_from_array(const py::handle& obj, const std::string& what,
+                                                bool check_rotation, double tolerance) {
+  auto a = checked(obj, what);
+  if (a.ndim() != 3 || a.shape(1) != 4 || a.shape(2) != 4) {
+    throw py::value_error(what + " must have shape (N, 4, 4), got " + shape_of(a));
   }
-  const Eigen::Matrix3d R = m.topLeftCorner<3, 3>();
-  const double ortho = (R.transpose() * R - Eigen::Matrix3d::Identity()).cwiseAbs().maxCoeff();
-  if (ortho > tolerance || R.determinant() < 0.0) {
-    std::ostringstream os;
-    os << what << " is not a rigid transform: its rotation block is off orthonormal by " << ortho
-       << " (det " << R.determinant() << "; tolerance " << tolerance << ")";
-    throw py::value_error(os.str());
+  auto r = a.unchecked<3>();
+  std::vector<Eigen::Isometry3d> out;
+  out.reserve(static_cast<std::size_t>(a.shape(0)));
+  for (py::ssize_t n = 0; n < a.shape(0); ++n) {
+    Eigen::Matrix4d m;
+    for (int i = 0; i < 4; ++i)
+      for (int j = 0; j < 4; ++j) m(i, j) = r(n, i, j);
+    out.push_back(checked_isometry(m, what + "[" + std::to_string(n) + "]", tolerance, check_rotation));
   }
-  Eigen::Isometry3d T = Eigen::Isometry3d::Identity();
-  T.linear() = R;
-  T.translation() = m.topRightCorner<3, 1>();
-  return T;
+  return out;
 }
 
 py::array_t<double> points_to_array(const Eigen::Matrix3Xd& points) {
