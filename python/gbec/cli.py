@@ -336,6 +336,11 @@ def _cmd_handeye(args: argparse.Namespace) -> int:
         raise InputError(args.robot, f"the robot file holds {len(robot)} streams ({', '.join(robot)}); pick one with --robot-tool")
     rs = gbec.io.select_tool(robot, args.robot_tool, args.robot) if args.robot_tool else next(iter(robot.values()))
     ms = gbec.io.select_tool(_read(args.tracker, args.format, args.units), args.marker, args.tracker)
+    for s, path in ((rs, args.robot), (ms, args.tracker)):
+        uniq, counts = np.unique(s.frame[s.valid], return_counts=True)
+        if np.any(counts > 1):
+            raise InputError(path, f"{s.name!r} repeats frame number {int(uniq[counts > 1][0])}; "
+                             "stations are matched by frame number, so each must be unique")
     frames, ir, im = np.intersect1d(rs.frame[rs.valid], ms.frame[ms.valid], return_indices=True)
     if len(frames) < 3:
         raise InputError(
@@ -403,7 +408,7 @@ def _cmd_convert(args: argparse.Namespace) -> int:
     if name.endswith(".txt"):
         try:
             with open(args.input, "rb") as f:
-                head = f.read(4096).decode("latin-1")
+                head = f.read(4096).removeprefix(b"\xef\xbb\xbf").decode("latin-1")
         except OSError as e:
             raise InputError(args.input, f"cannot read: {e.strerror}") from None
         first = next((ln for ln in head.splitlines() if ln.strip() and not ln.startswith("# ")), "")
@@ -413,7 +418,7 @@ def _cmd_convert(args: argparse.Namespace) -> int:
         T = gbec.io.read_transform(args.input)
         result = None
         if name.endswith(".json"):
-            result = json.loads(Path(args.input).read_text(encoding="utf-8"))
+            result = json.loads(Path(args.input).read_text(encoding="utf-8-sig"))
         rendered = []
         for p in outputs:
             if gbec.io.writers.output_format(p) == "json" and isinstance(result, dict):

@@ -19,6 +19,7 @@ import numpy as np
 
 from gbec._atomic import atomic_write
 from gbec.errors import InputError
+from gbec.io._text import read_utf8
 
 __all__ = ["Digitization"]
 
@@ -45,7 +46,7 @@ class Digitization:
         """Read the CSV format above. Raises :class:`gbec.InputError` with the line of a problem."""
         path = Path(path)
         try:
-            text = path.read_text(encoding="utf-8")
+            text = read_utf8(path, "digitization")
         except OSError as e:
             raise InputError(path, f"cannot read digitization: {e.strerror}") from None
         grooves: dict[str, list[list[float]]] = {}

@@ -31,8 +31,9 @@ from typing import Any
 import numpy as np
 
 from gbec.digitization import Digitization
-from gbec.errors import InputError
-from gbec.io import read_tracker, select_tool
+from gbec.errors import GbecError, InputError
+from gbec.io import FORMATS, read_tracker, select_tool
+from gbec.io._text import read_utf8
 from gbec.io.pose_stream import PoseStream, ProgressFn
 from gbec.pivot import pivot_calibration
 from gbec.tool import Tool
@@ -99,7 +100,9 @@ class Session:
         """
         path = Path(path)
         try:
-            text = path.read_text(encoding="utf-8")
+            text = read_utf8(path, "session file")
+        except IsADirectoryError:
+            raise InputError(path, "cannot read session file: it is a directory") from None
         except OSError as e:
             raise InputError(path, f"cannot read session file: {e.strerror}") from None
         if not text.strip():
@@ -160,6 +163,9 @@ class Session:
         units = data.get("units")
         if units is not None and units not in ("mm", "m"):
             raise fail(f"units must be 'mm' or 'm', got {units!r}", "", "units")
+        fmt = data.get("format")
+        if fmt is not None and fmt not in FORMATS:
+            raise fail(f"format must be one of {', '.join(FORMATS)}, got {fmt!r}", "", "format")
         sess = cls(path=path, marker=data["marker"], probe=data["probe"], tip=tip, pivot=piv,
                    format=data.get("format"), units=units)
         for table, target, names in (
@@ -214,7 +220,13 @@ class Session:
         else:
             assert self.pivot is not None
             probe = pick(self.pivot, self.probe)
-            piv = pivot_calibration(probe)
+            try:
+                piv = pivot_calibration(probe, method=pivot_method)
+            except (ValueError, GbecError) as e:
+                if isinstance(e, InputError):
+                    raise
+                msg = str(e).removeprefix("pivot_calibration: ")
+                raise InputError(self.path, f"pivot calibration of {probe.name!r} in {self.pivot.file}: {msg}", self.pivot.line) from None
             tip = piv.tip
             summary["tip_mm"] = tip.tolist()
             summary["tip_source"] = f"pivot calibration of {self.pivot.file}"

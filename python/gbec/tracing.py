@@ -12,6 +12,7 @@ from dataclasses import dataclass
 import numpy as np
 from numpy.typing import ArrayLike
 
+from gbec.errors import InputError
 from gbec.io.pose_stream import PoseStream
 
 __all__ = ["LandmarkTouch", "Trace", "digitize", "landmark_touch", "segment"]
@@ -36,8 +37,13 @@ def _joined(marker: PoseStream, probe: PoseStream, tip: ArrayLike):
     if tip.shape != (3,) or not np.all(np.isfinite(tip)):
         raise ValueError(f"tip must be 3 finite numbers (probe frame, mm), got {tip!r}")
     for s, what in ((marker, "marker"), (probe, "probe")):
-        if len(np.unique(s.frame)) != len(s.frame):
-            raise ValueError(f"the {what} stream {s.name!r} repeats frame numbers; cannot match frames")
+        uniq, counts = np.unique(s.frame, return_counts=True)
+        if len(uniq) != len(s.frame):
+            problem = (f"the {what} stream {s.name!r} repeats frame number {int(uniq[counts > 1][0])}; "
+                       "frames must be unique to match the marker and probe poses")
+            if s.source:
+                raise InputError(s.source, problem)
+            raise ValueError(problem)
     fm = marker.frame[marker.valid]
     fp = probe.frame[probe.valid]
     frames, im, ip = np.intersect1d(fm, fp, assume_unique=True, return_indices=True)
@@ -120,7 +126,17 @@ def segment(
         raise ValueError(f"gap_frames must be >= 1, got {gap_frames}")
     if not jump_mm > 0:
         raise ValueError(f"jump_mm must be > 0, got {jump_mm}")
-    frames, points, rows = _joined(_as_stream(marker, "marker"), _as_stream(probe, "probe"), tip)
+    marker, probe = _as_stream(marker, "marker"), _as_stream(probe, "probe")
+    for s, what in ((marker, "marker"), (probe, "probe")):
+        back = np.flatnonzero(np.diff(s.frame) < 0)
+        if len(back):
+            i = int(back[0])
+            problem = (f"the {what} stream {s.name!r} goes back from frame {int(s.frame[i])} to {int(s.frame[i + 1])}; "
+                       "a continuous recording must be in frame order")
+            if s.source:
+                raise InputError(s.source, problem)
+            raise ValueError(problem)
+    frames, points, rows = _joined(marker, probe, tip)
     if len(frames) == 0:
         return []
     lost = np.diff(rows) - 1

@@ -5,6 +5,7 @@ from __future__ import annotations
 
 import csv
 import os
+import re
 from pathlib import Path
 
 import numpy as np
@@ -12,7 +13,19 @@ import numpy as np
 from gbec.errors import InputError
 from gbec.io.pose_stream import BAD_FLOAT, ProgressFn
 
-__all__ = ["csv_rows", "numeric_columns", "read_text"]
+__all__ = ["csv_rows", "numeric_columns", "read_text", "read_utf8", "split_lines"]
+
+UTF8_BOM = b"\xef\xbb\xbf"
+_LINE_END = re.compile(r"\r\n|\r|\n")
+
+
+def split_lines(text: str) -> list[str]:
+    """Lines split at \\n, \\r\\n or \\r only (``str.splitlines`` also splits at \\x85, \\x0c, ...,
+    which a Latin-1 file may hold inside a field, and would then misnumber every later line)."""
+    lines = _LINE_END.split(text)
+    if lines and lines[-1] == "":
+        lines.pop()
+    return lines
 
 
 def read_text(path: str | os.PathLike, what: str = "tracker file") -> str:
@@ -23,8 +36,11 @@ def read_text(path: str | os.PathLike, what: str = "tracker file") -> str:
         raise InputError(path, f"cannot read {what}: it is a directory") from None
     except OSError as e:
         raise InputError(path, f"cannot read {what}: {e.strerror}") from None
+    data = data.removeprefix(UTF8_BOM)
+    if data.startswith((b"\xff\xfe", b"\xfe\xff")):
+        raise InputError(path, f"the {what} is UTF-16 text; save it as UTF-8 (or ASCII) and try again", 1)
     try:
-        text = data.decode("utf-8-sig")
+        text = data.decode("utf-8")
     except UnicodeDecodeError:
         text = data.decode("latin-1")
     if not text.strip():
@@ -32,21 +48,58 @@ def read_text(path: str | os.PathLike, what: str = "tracker file") -> str:
     return text
 
 
+def read_utf8(path: str | os.PathLike, what: str) -> str:
+    """A UTF-8 text file (a byte order mark is dropped); InputError naming the line of the first
+    byte that is not UTF-8. OSError passes through for the caller to word."""
+    data = Path(path).read_bytes().removeprefix(UTF8_BOM)
+    try:
+        return data.decode("utf-8")
+    except UnicodeDecodeError as e:
+        line = data.count(b"\n", 0, e.start) + 1
+        raise InputError(path, f"the {what} is not UTF-8 text (byte 0x{data[e.start]:02x}); save it as UTF-8", line) from None
+
+
 def csv_rows(
-    text: str, progress: ProgressFn | None = None, skip_comments: bool = False, drop_trailing_empty: bool = False
+    text: str,
+    progress: ProgressFn | None = None,
+    skip_comments: bool = False,
+    drop_trailing_empty: bool = False,
+    path: str = "",
 ) -> tuple[list[list[str]], list[int]]:
     """Rows of stripped fields and their 1-based line numbers; blank lines are skipped.
 
     With ``drop_trailing_empty`` one trailing empty field (a line ending in a comma) is dropped.
+
+    Raises
+    ------
+    gbec.InputError
+        A quote left open at the end of a line (no tracker or pose file quotes a line break, so
+        the csv module would otherwise swallow the following lines into one field), or a row the
+        csv module cannot split.
     """
-    lines = text.splitlines()
+    lines = split_lines(text)
     rows: list[list[str]] = []
     numbers: list[int] = []
     n = len(lines)
     step = max(n // 50, 20000)
-    for i, row in enumerate(csv.reader(lines)):
+    reader = csv.reader(lines, strict=True)
+    last = 0
+    i = 0
+    while True:
+        try:
+            row = next(reader)
+        except StopIteration:
+            break
+        except csv.Error as e:
+            problem = "unterminated quote" if "end of data" in str(e) else f"malformed CSV row ({e})"
+            raise InputError(path, problem, last + 1) from None
+        start, last = last + 1, reader.line_num
+        # csv skips nothing, so a row read from more than one line had a quoted line break
+        if last > start:
+            raise InputError(path, 'unterminated quote: a field opened with " runs past the end of the line', start)
         if progress is not None and i % step == 0:
             progress(i / max(n, 1))
+        i += 1
         if not row or (len(row) == 1 and not row[0].strip()):
             continue
         if skip_comments and row[0].lstrip().startswith("#"):
@@ -54,7 +107,7 @@ def csv_rows(
         if drop_trailing_empty and len(row) > 1 and not row[-1].strip():
             row = row[:-1]
         rows.append([f.strip() for f in row])
-        numbers.append(i + 1)
+        numbers.append(start)
     if progress is not None:
         progress(1.0)
     return rows, numbers
@@ -94,15 +147,20 @@ def numeric_columns(
     return out
 
 
+INT64_MIN, INT64_MAX = -(2**63), 2**63 - 1
+
+
 def int_column(cells: np.ndarray, name: str, lines: np.ndarray, path: str) -> np.ndarray:
     """(N,) object array of strings → int64; InputError at the first non-integer."""
     try:
         return np.array([int(v) for v in cells], dtype=np.int64)
-    except ValueError:
+    except (ValueError, OverflowError):
         for r, v in enumerate(cells):
             try:
-                int(v)
+                k = int(v)
             except ValueError:
                 problem = f"empty {name} field" if v == "" else f"{name} must be an integer, got {v!r}"
                 raise InputError(path, problem, int(lines[r])) from None
+            if not INT64_MIN <= k <= INT64_MAX:
+                raise InputError(path, f"{name} {v[:40]!r} is out of range (a 64-bit integer)", int(lines[r]))
         raise

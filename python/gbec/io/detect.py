@@ -41,6 +41,9 @@ def detect_format(path: str | os.PathLike, head: bytes | None = None) -> str:
             raise InputError(path, "cannot read tracker file: it is a directory") from None
         except OSError as e:
             raise InputError(path, f"cannot read tracker file: {e.strerror}") from None
+    head = head.removeprefix(b"\xef\xbb\xbf")  # a UTF-8 byte order mark (Excel, Notepad)
+    if head.startswith((b"\xff\xfe", b"\xfe\xff")):
+        raise InputError(path, "the file is UTF-16 text; save it as UTF-8 (or ASCII) and try again", 1)
     if not head.strip():
         raise InputError(path, "the tracker file is empty")
     if head.lstrip().startswith(b"ObjectType") or b"Seq_Frame" in head:

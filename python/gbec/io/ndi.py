@@ -122,7 +122,7 @@ def read_ndi_track(
     """
     spath = str(path)
     text = read_text(path) if text is None else text
-    rows, lines = csv_rows(text, progress, drop_trailing_empty=True)
+    rows, lines = csv_rows(text, progress, drop_trailing_empty=True, path=spath)
     if not rows:
         raise InputError(spath, "the tracker file is empty")
     header, hline = rows[0], lines[0]
@@ -189,7 +189,9 @@ def read_ndi_capi(
     """
     spath = str(path)
     text = read_text(path) if text is None else text
-    rows, lines = csv_rows(text, progress)
+    rows, lines = csv_rows(text, progress, path=spath)
+    if not rows:
+        raise InputError(spath, "the tracker file is empty")
     header = [h.lower() for h in rows[0]]
     expected = ["frame#", "toolhandle", "face", "transformstatus", "q0", "qx", "qy", "qz", "tx", "ty", "tz", "error", "#markers"]
     if header[: len(expected)] != expected:

@@ -19,6 +19,7 @@ import re
 import numpy as np
 
 from gbec.errors import InputError
+from gbec.io._text import INT64_MAX, split_lines
 from gbec.io.pose_stream import UNIT_SCALE, PoseStream, ProgressFn, poses_from_matrices
 
 __all__ = ["read_plus"]
@@ -44,16 +45,18 @@ def read_plus(
         except OSError as e:
             raise InputError(spath, f"cannot read tracker file: {e.strerror}") from None
         data = b"".join(chunks)
+    data = data.removeprefix(b"\xef\xbb\xbf")  # a UTF-8 byte order mark
     if not data.strip():
         raise InputError(spath, "the tracker file is empty")
     end = data.find(b"ElementDataFile")
     header = (data if end < 0 else data[:end]).decode("latin-1")
-    lines = header.splitlines()
+    lines = split_lines(header)
     if not lines or not lines[0].replace(" ", "").startswith("ObjectType="):
         raise InputError(spath, "a PLUS sequence metafile starts with 'ObjectType = Image'", 1)
     transforms: dict[str, dict[int, tuple[str, int]]] = {}
     status: dict[str, dict[int, str]] = {}
     stamps: dict[int, tuple[str, int]] = {}
+    seen: dict[str, int] = {}
     n = len(lines)
     for lineno, line in enumerate(lines, start=1):
         if progress is not None and lineno % 50000 == 0:
@@ -67,6 +70,11 @@ def read_plus(
         if not m:
             continue
         frame, field = int(m.group(1)), m.group(2)
+        if frame > INT64_MAX:
+            raise InputError(spath, f"frame number {m.group(1)[:40]} in {key[:60]!r} is out of range (a 64-bit integer)", lineno)
+        if key in seen:
+            raise InputError(spath, f"{key} is given twice (first on line {seen[key]})", lineno)
+        seen[key] = lineno
         if field.endswith("TransformStatus"):
             status.setdefault(field[: -len("TransformStatus")], {})[frame] = value
         elif field.endswith("Transform"):
@@ -82,12 +90,16 @@ def read_plus(
     if stamps:
         time = np.full(len(frames), np.nan)
         for i, f in enumerate(frames):
-            if f in stamps:
-                v, ln = stamps[f]
-                try:
-                    time[i] = float(v)
-                except ValueError:
-                    raise InputError(spath, f"Timestamp must be a number, got {v!r}", ln) from None
+            if f not in stamps:
+                ln = min(t[f][1] for t in transforms.values() if f in t)
+                raise InputError(spath, f"frame {f} has no Seq_Frame..._Timestamp, although other frames have one", ln)
+            v, ln = stamps[f]
+            try:
+                time[i] = float(v)
+            except ValueError:
+                raise InputError(spath, f"Timestamp must be a number, got {v!r}", ln) from None
+            if not np.isfinite(time[i]):
+                raise InputError(spath, f"Timestamp must be a finite number of seconds, got {v!r}", ln)
     scale = UNIT_SCALE[units]
     out: dict[str, PoseStream] = {}
     for name, by_frame in transforms.items():

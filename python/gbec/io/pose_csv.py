@@ -44,6 +44,7 @@ __all__ = ["read_pose_table", "read_ros_pose_csv", "write_pose_table", "write_ro
 
 ROS_COLUMNS = ["label", "x", "y", "z", "qx", "qy", "qz", "qw"]
 _MAT = re.compile(r"^[mt]([0-3])([0-3])$")
+_KNOWN = ("frame", "frame#", "index", "time", "timestamp", "time [sec]", "t_sec", "time_s", "qw", "qx", "qy", "qz")
 
 
 def _is_number(s: str) -> bool:
@@ -60,7 +61,7 @@ def read_ros_pose_csv(
     """Read a ROS-style ``label,x,y,z,qx,qy,qz,qw`` pose log; see the module docstring."""
     spath = str(path)
     text = read_text(path) if text is None else text
-    rows, lines = csv_rows(text, progress, skip_comments=True)
+    rows, lines = csv_rows(text, progress, skip_comments=True, path=spath)
     if rows and [c.lower() for c in rows[0]] == ROS_COLUMNS:
         rows, lines = rows[1:], lines[1:]
     if not rows:
@@ -85,7 +86,7 @@ def read_ros_pose_csv(
         sample[i] = k
     scale = UNIT_SCALE[units]
     out: dict[str, PoseStream] = {}
-    for lab in dict.fromkeys(labels):
+    for lab in map(str, dict.fromkeys(labels)):
         sel = np.flatnonzero(labels == lab)
         v = vals[sel]
         valid = ~np.all(v == 0.0, axis=1)
@@ -107,6 +108,8 @@ def _table_layout(header: list[str], path: str, line: int) -> dict:
     pos: dict[str, int] = {}
     mat: dict[tuple[int, int], int] = {}
     for i, c in enumerate(cols):
+        if c in cols[:i] and (c in _KNOWN or _MAT.match(c) or re.match(r"^[xyz](?:_(mm|m))?$", c)):
+            raise InputError(path, f"the column {header[i]!r} appears twice (columns {cols.index(c) + 1} and {i + 1})", line)
         if c in ("frame", "frame#", "index"):
             layout["frame"] = i
         elif c in ("time", "timestamp", "time [sec]", "t_sec", "time_s"):
@@ -148,7 +151,9 @@ def read_pose_table(
     """Read a plain pose table with a header; see the module docstring."""
     spath = str(path)
     text = read_text(path) if text is None else text
-    rows, lines = csv_rows(text, progress, skip_comments=True)
+    rows, lines = csv_rows(text, progress, skip_comments=True, path=spath)
+    if not rows:
+        raise InputError(spath, "the pose table holds no header and no poses")
     layout = _table_layout(rows[0], spath, lines[0])
     if units is None:
         units = layout["units"] or "mm"

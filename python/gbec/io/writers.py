@@ -312,6 +312,14 @@ def write_npy(path: str | os.PathLike, T_eff_marker: Any) -> None:
 # -- reading back ---------------------------------------------------------------------------
 
 
+def _floats(line: str, path: str, n: int) -> list[float]:
+    """The numbers after ``Key:`` on line ``n`` of an ITK transform file."""
+    try:
+        return [float(v) for v in line.split(":", 1)[1].split()]
+    except ValueError:
+        raise InputError(path, f"non-numeric value in {line.strip()[:60]!r}", n) from None
+
+
 def _parse_itk(text: str, path: str) -> np.ndarray:
     lines = text.splitlines()
     if not lines or not lines[0].startswith("#Insight Transform File"):
@@ -326,11 +334,11 @@ def _parse_itk(text: str, path: str) -> np.ndarray:
             if kind not in ("AffineTransform_double_3_3", "AffineTransform_float_3_3"):
                 raise InputError(path, f"unsupported transform type {kind!r}; expected AffineTransform_double_3_3", n)
         elif line.startswith("Parameters:"):
-            params = [float(v) for v in line.split(":", 1)[1].split()]
+            params = _floats(line, path, n)
             if len(params) != 12:
                 raise InputError(path, f"an affine transform has 12 parameters, got {len(params)}", n)
         elif line.startswith("FixedParameters:"):
-            fixed = [float(v) for v in line.split(":", 1)[1].split()]
+            fixed = _floats(line, path, n)
     if params is None:
         raise InputError(path, "no 'Parameters:' line")
     A = np.array(params[:9]).reshape(3, 3)
@@ -350,7 +358,9 @@ def _parse_yaml(text: str, path: str) -> np.ndarray:
             continue
         key, value = (s.strip() for s in line.split(":", 1))
         if key == "units":
-            units = value
+            units = value.strip("'\"")
+            if units not in ("m", "mm"):
+                raise InputError(path, f"units must be m or mm, got {value!r}", n)
         elif raw.startswith((" ", "\t")) and key in ("x", "y", "z", "rx", "ry", "rz", "rw"):
             try:
                 vals[key] = float(value)
@@ -367,7 +377,7 @@ def _parse_yaml(text: str, path: str) -> np.ndarray:
     T = np.eye(4)
     T[:3, :3] = quaternion_to_matrix(q)[0]
     T[:3, 3] = [vals["x"], vals["y"], vals["z"]]
-    T[:3, 3] *= {"m": 1000.0, "mm": 1.0}.get(units, 1000.0)
+    T[:3, 3] *= {"m": 1000.0, "mm": 1.0}[units]
     return T
 
 
@@ -377,9 +387,16 @@ def read_transform(path: str | os.PathLike) -> np.ndarray:
     fmt = output_format(path)
     try:
         if fmt == "npy":
-            T = np.load(path, allow_pickle=False)
+            try:
+                T = np.load(path, allow_pickle=False)
+            except EOFError:
+                raise InputError(spath, "the .npy file is empty or truncated") from None
+            if not isinstance(T, np.ndarray):  # an .npz archive under an .npy name
+                raise InputError(spath, "not a .npy array file (an .npz archive?)")
+            if T.dtype.kind not in "biuf":
+                raise InputError(spath, f"the .npy array holds {T.dtype} values, not real numbers")
         else:
-            text = Path(path).read_text(encoding="utf-8")
+            text = Path(path).read_text(encoding="utf-8-sig")
             if fmt == "json":
                 try:
                     data = json.loads(text)
@@ -392,6 +409,8 @@ def read_transform(path: str | os.PathLike) -> np.ndarray:
             elif fmt == "txt":
                 if text.startswith("#Insight Transform File"):
                     T = _parse_itk(text, spath)
+                elif not any(ln.split("#", 1)[0].strip() for ln in text.splitlines()):
+                    raise InputError(spath, "the file holds no matrix (only comments or blank lines)")
                 else:
                     T = np.loadtxt(_io.StringIO(text), comments="#", ndmin=2)
             elif fmt == "itk":
@@ -400,9 +419,11 @@ def read_transform(path: str | os.PathLike) -> np.ndarray:
                 T = _parse_yaml(text, spath)
     except OSError as e:
         raise InputError(spath, f"cannot read transform: {e.strerror}") from None
-    except ValueError as e:
+    except (ValueError, TypeError) as e:  # TypeError: e.g. a JSON object where the 4x4 rows belong
         if isinstance(e, InputError):
             raise
+        if isinstance(e, UnicodeDecodeError):
+            raise InputError(spath, f"not UTF-8 text (byte 0x{e.object[e.start]:02x} at offset {e.start})") from None
         raise InputError(spath, f"cannot parse a 4x4 transform: {e}") from None
     T = np.asarray(T, dtype=float)
     if T.shape != (4, 4):
