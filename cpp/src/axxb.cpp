@@ -46,6 +46,7 @@ void check_rigid(const Poses& poses, const std::string& what, double tolerance) 
       os << what << "[" << i << "] contains a non-finite value; every pose must be finite";
       throw std::invalid_argument(os.str());
     }
+    require_translation(poses[i].translation(), what + "[" + std::to_string(i) + "]");
     const Eigen::Matrix3d R = m.topLeftCorner<3, 3>();
     const double off = (R.transpose() * R - Eigen::Matrix3d::Identity()).cwiseAbs().maxCoeff();
     const double det = R.determinant();
@@ -173,7 +174,11 @@ void require_determined(const RotationSystem& rs, const PairCounts& counts, doub
   if (rs.rank >= 2) return;
   std::ostringstream os;
   os.precision(4);
-  if (counts.used < 2) {
+  if (counts.used >= 2 && rs.rank == 0) {
+    os << who << ": none of the " << counts.used << " usable motions rotates (the rotation system is zero, rank 0 of 3; "
+       << "needs >= 2: two motions about non-parallel axes); add poses that rotate about at least two different axes ("
+       << frame << ")";
+  } else if (counts.used < 2) {
     os << who << ": only " << counts.used << " of " << counts.total << " motions are usable ("
        << counts.skipped_small_rotation << " rotate less than " << min_rotation_deg << " deg, "
        << counts.skipped_near_180 << " more than " << max_rotation_deg

@@ -69,16 +69,20 @@ void validate_refinement(const RefinementOptions& o, const std::string& who) {
   auto require = [&](bool ok, const std::string& what) {
     if (!ok) throw std::invalid_argument(who + ": " + what);
   };
-  require(std::isfinite(o.endpoint_sigma_mm) && o.endpoint_sigma_mm >= 0.0,
-          "endpoint_sigma_mm must be >= 0 (0 disables the endpoint constraints), got " + std::to_string(o.endpoint_sigma_mm));
-  require(std::isfinite(o.landmark_sigma_mm) && o.landmark_sigma_mm >= 0.0,
-          "landmark_sigma_mm must be >= 0 (0 uses the groove sigma), got " + std::to_string(o.landmark_sigma_mm));
+  auto sigma_ok = [](double s) { return std::isfinite(s) && (s == 0.0 || s >= kMinRobustSigmaMm); };
+  require(sigma_ok(o.endpoint_sigma_mm), "endpoint_sigma_mm must be 0 (disables the endpoint constraints) or >= " +
+                                             std::to_string(kMinRobustSigmaMm) + " mm, got " +
+                                             std::to_string(o.endpoint_sigma_mm));
+  require(sigma_ok(o.landmark_sigma_mm), "landmark_sigma_mm must be 0 (uses the groove sigma) or >= " +
+                                             std::to_string(kMinRobustSigmaMm) + " mm, got " +
+                                             std::to_string(o.landmark_sigma_mm));
   require(std::isfinite(o.observability_tolerance) && o.observability_tolerance > 0.0 && o.observability_tolerance < 1.0,
           "observability_tolerance must be in (0, 1), got " + std::to_string(o.observability_tolerance));
   require(o.max_iterations >= 1, "max_iterations must be >= 1, got " + std::to_string(o.max_iterations));
   if (o.initial_T_eff_marker) {
     const Eigen::Matrix4d m = o.initial_T_eff_marker->matrix();
     require(m.allFinite(), "initial_T_eff_marker contains a non-finite value");
+    detail::require_translation(o.initial_T_eff_marker->translation(), who + ": initial_T_eff_marker");
     const Eigen::Matrix3d R = o.initial_T_eff_marker->linear();
     require((R.transpose() * R - Eigen::Matrix3d::Identity()).cwiseAbs().maxCoeff() < 1e-6 && R.determinant() > 0.0,
             "initial_T_eff_marker must be rigid (orthonormal rotation with det +1)");
@@ -121,9 +125,9 @@ CalibrationMethod calibration_method_from_string(const std::string& name) {
 CalibrationResult calibrate(const ToolModel& tool, const Digitization& digitization,
                             const CalibrationOptions& options) {
   const std::string who = "calibrate(method=" + to_string(options.method) + ")";
-  if (options.samples_per_groove < 2) {
-    throw std::invalid_argument(who + ": samples_per_groove must be >= 2, got " +
-                                std::to_string(options.samples_per_groove));
+  if (options.samples_per_groove < 2 || options.samples_per_groove > kMaxSamplesPerGroove) {
+    throw std::invalid_argument(who + ": samples_per_groove must be in [2, " + std::to_string(kMaxSamplesPerGroove) +
+                                "] (the paper uses 10), got " + std::to_string(options.samples_per_groove));
   }
   validate(options.robust_options, who);
   validate_refinement(options.refinement, who);

@@ -9,18 +9,39 @@
 
 namespace gbec::detail {
 
+/// Largest coordinate magnitude accepted, mm (10^6 km). Beyond it squared distances and scatter
+/// matrices leave double range and the geometry checks would misreport such input as coincident.
+inline constexpr double kMaxCoordinateMm = 1e12;
+
+/// Throws std::invalid_argument naming `what` and the point unless every coordinate of `m`
+/// (a 3×N matrix of points, mm) is finite and within ±kMaxCoordinateMm.
 template <typename Derived>
 void require_finite(const Eigen::DenseBase<Derived>& m, const std::string& what) {
-  if (!m.allFinite()) {
-    for (Eigen::Index j = 0; j < m.cols(); ++j) {
-      for (Eigen::Index i = 0; i < m.rows(); ++i) {
-        if (!std::isfinite(m(i, j))) {
-          std::ostringstream os;
-          os << what << " contains a non-finite value (" << m(i, j) << ") at point " << j;
-          throw std::invalid_argument(os.str());
-        }
+  for (Eigen::Index j = 0; j < m.cols(); ++j) {
+    for (Eigen::Index i = 0; i < m.rows(); ++i) {
+      const double v = m(i, j);
+      if (!std::isfinite(v)) {
+        std::ostringstream os;
+        os << what << " contains a non-finite value (" << v << ") at point " << j;
+        throw std::invalid_argument(os.str());
+      }
+      if (std::abs(v) > kMaxCoordinateMm) {
+        std::ostringstream os;
+        os << what << " has a coordinate of " << v << " mm at point " << j << ", beyond the " << kMaxCoordinateMm
+           << " mm that gbec accepts; coordinates are millimetres (check the units)";
+        throw std::invalid_argument(os.str());
       }
     }
+  }
+}
+
+/// The same bound for the translation of a pose, naming `what` (e.g. "T_base_eff[3]").
+inline void require_translation(const Eigen::Vector3d& t, const std::string& what) {
+  if (t.cwiseAbs().maxCoeff() > kMaxCoordinateMm) {
+    std::ostringstream os;
+    os << what << " has a translation of " << t.cwiseAbs().maxCoeff() << " mm, beyond the " << kMaxCoordinateMm
+       << " mm that gbec accepts; translations are millimetres (check the units)";
+    throw std::invalid_argument(os.str());
   }
 }
 

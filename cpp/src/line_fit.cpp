@@ -28,8 +28,10 @@ LineFit fit_line(const Eigen::Matrix3Xd& points, const Eigen::VectorXd& weights)
   const Eigen::Matrix3d scatter = centred * w.asDiagonal() * centred.transpose();
   Eigen::JacobiSVD<Eigen::Matrix3d> svd(scatter, Eigen::ComputeFullU);
   fit.singular_values_mm = svd.singularValues().cwiseMax(0.0).cwiseSqrt();
-  const double scale = std::max(1.0, points.cwiseAbs().maxCoeff());
-  if (fit.singular_values_mm[0] <= 1e-12 * scale) {
+  // Relative to the largest weight, so that scaling all weights (e.g. tiny IRLS weights) does not
+  // turn a line into "coincident points".
+  const double scale = std::max(1.0, points.cwiseAbs().maxCoeff()) * std::sqrt(w.maxCoeff());
+  if (!(fit.singular_values_mm[0] > 1e-12 * scale)) {
     throw DegenerateGeometryError(
         "fit_line: all " + std::to_string(n) +
         " points coincide, so they define no line; trace the groove over its length");
@@ -73,6 +75,12 @@ LineFit fit_line_robust(const Eigen::Matrix3Xd& points, const RobustOptions& opt
       for (Eigen::Index i = 0; i < n; ++i) {
         const double d = fit.distances_mm[i] / sigma;
         w[i] = robust_weight(options.loss, k, d * d);
+      }
+      if (!(w.maxCoeff() > 0.0)) {
+        std::ostringstream os;
+        os << "fit_line_robust: every point lies beyond the reach of the " << to_string(options.loss) << " loss (sigma "
+           << sigma << " mm, loss_scale " << k << "), so all weights vanish; give a larger sigma_mm or loss_scale";
+        throw std::invalid_argument(os.str());
       }
       LineFit next = fit_line(points, w);
       const double moved = (next.centroid - fit.centroid).norm() +

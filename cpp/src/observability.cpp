@@ -128,7 +128,9 @@ Observability analyse(const PoseTerms& terms, const Eigen::Isometry3d& T, double
   c /= static_cast<double>(x.size());
   double ss = 0.0;
   for (const auto& v : x) ss += (v - c).squaredNorm();
-  const double L = std::max(std::sqrt(ss / static_cast<double>(x.size())), 1e-9);
+  // Floor of 1 mm: below it (a single point, or coincident ones) the rotation scaling 1/L would
+  // amplify rounding in the information matrix until it passed for constraints.
+  const double L = std::max(std::sqrt(ss / static_cast<double>(x.size())), 1.0);
   obs.centre_mm = c;
   obs.length_scale_mm = L;
 
@@ -229,9 +231,10 @@ std::string Observability::summary() const {
 
 Observability analyse_observability(const ToolModel& tool, const Digitization& digitization,
                                     const Eigen::Isometry3d& T_eff_marker, double tolerance) {
-  if (!(std::isfinite(tolerance) && tolerance > 0.0)) {
-    throw std::invalid_argument("analyse_observability: tolerance must be > 0, got " + std::to_string(tolerance));
+  if (!(std::isfinite(tolerance) && tolerance > 0.0 && tolerance < 1.0)) {
+    throw std::invalid_argument("analyse_observability: tolerance must be in (0, 1), got " + std::to_string(tolerance));
   }
+  detail::require_translation(T_eff_marker.translation(), "analyse_observability: T_eff_marker");
   detail::PoseTerms terms;
   for (const auto& [name, points] : digitization.grooves) {
     const Groove* g = tool.find_groove(name);
@@ -256,6 +259,7 @@ Observability analyse_observability(const ToolModel& tool, const Digitization& d
 
 Eigen::Matrix3d target_covariance(const Matrix6d& covariance, const Eigen::Isometry3d& T_eff_marker,
                                   const Eigen::Vector3d& point_eff) {
+  detail::require_finite(point_eff, "target_covariance: point");
   Eigen::Matrix<double, 3, 6> J;
   J.leftCols<3>() = -skew(point_eff - T_eff_marker.translation());
   J.rightCols<3>().setIdentity();

@@ -8,6 +8,8 @@
 #include <sstream>
 #include <stdexcept>
 
+#include "checks.hpp"
+
 namespace gbec {
 
 namespace {
@@ -31,6 +33,7 @@ void check_poses(const std::vector<Eigen::Isometry3d>& T, const PivotOptions& op
     if (!m.allFinite()) {
       throw std::invalid_argument("pivot_calibration: pose " + std::to_string(i) + " contains a non-finite value");
     }
+    detail::require_translation(T[i].translation(), "pivot_calibration: pose " + std::to_string(i));
     const Eigen::Matrix3d R = T[i].linear();
     const double ortho = (R.transpose() * R - Eigen::Matrix3d::Identity()).cwiseAbs().maxCoeff();
     if (ortho > kRigidTolerance || R.determinant() < 0.0) {

@@ -15,8 +15,9 @@ Eigen::Vector3d check_spread(const Eigen::Matrix3Xd& centred, const Eigen::Vecto
   const Eigen::Matrix3d scatter = (centred * sqrt_w.asDiagonal()) * (centred * sqrt_w.asDiagonal()).transpose();
   Eigen::JacobiSVD<Eigen::Matrix3d> svd(scatter);
   const Eigen::Vector3d sv = svd.singularValues().cwiseMax(0.0).cwiseSqrt();
-  const bool coincident = sv[0] <= options.coincident_tolerance_mm;
-  if (coincident || sv[1] <= options.collinearity_tolerance * sv[0]) {
+  // Relative to the largest weight: scaling every weight must not make the points "coincident".
+  const bool coincident = !(sv[0] > options.coincident_tolerance_mm * sqrt_w.maxCoeff());
+  if (coincident || !(sv[1] > options.collinearity_tolerance * sv[0])) {
     std::ostringstream os;
     os << "register_points: the " << side << " points are "
        << (coincident ? "coincident" : "collinear") << " (singular values of the centred points "

@@ -59,9 +59,9 @@ void validate(const RobustOptions& options, const std::string& who) {
     throw std::invalid_argument(who + ": loss_scale must be a positive number of sigmas, got " +
                                 std::to_string(options.loss_scale));
   }
-  if (!(std::isfinite(options.sigma_mm) && options.sigma_mm >= 0.0)) {
-    throw std::invalid_argument(who + ": sigma_mm must be >= 0 (0 estimates it), got " +
-                                std::to_string(options.sigma_mm));
+  if (!(std::isfinite(options.sigma_mm) && (options.sigma_mm == 0.0 || options.sigma_mm >= kMinRobustSigmaMm))) {
+    throw std::invalid_argument(who + ": sigma_mm must be 0 (estimates it) or >= " + std::to_string(kMinRobustSigmaMm) +
+                                " mm, got " + std::to_string(options.sigma_mm));
   }
   if (!(std::isfinite(options.outlier_threshold) && options.outlier_threshold > 0.0)) {
     throw std::invalid_argument(who + ": outlier_threshold must be a positive number of sigmas, got " +

@@ -55,6 +55,7 @@ GrooveOrientation orientation_from_string(const std::string& s) {
 }  // namespace
 
 void bind_core(py::module_& m) {
+  m.attr("MAX_SAMPLES_PER_GROOVE") = kMaxSamplesPerGroove;
   py::class_<RegistrationResult>(m, "RegistrationResult",
                                  "Paired-point registration result; see gbec.register_points.")
       .def_property_readonly("transform", [](const RegistrationResult& r) { return isometry_to_array(r.T_target_source); },

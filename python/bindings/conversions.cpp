@@ -16,6 +16,16 @@ std::string shape_of(const py::array& a) {
 
 py::array_t<double, py::array::c_style | py::array::forcecast> checked(const py::handle& obj,
                                                                         const std::string& what) {
+  // numpy would cast these silently (True -> 1.0, dropping imaginary parts, parsing text):
+  // refuse them by kind, whatever the container.
+  if (auto raw = py::array::ensure(obj)) {
+    const char kind = raw.dtype().kind();
+    if (kind == 'b' || kind == 'c' || kind == 'U' || kind == 'S' || kind == 'M' || kind == 'm' || kind == 'V') {
+      const char* name = kind == 'b' ? "booleans" : kind == 'c' ? "complex numbers" : (kind == 'U' || kind == 'S') ? "text" : "non-numeric values";
+      throw py::value_error(what + " must be a real numeric array, got " + name + " (dtype " +
+                            std::string(py::str(raw.dtype())) + ")");
+    }
+  }
   auto a = py::array_t<double, py::array::c_style | py::array::forcecast>::ensure(obj);
   if (!a) throw py::value_error(what + " must be a numeric array");
   return a;

@@ -5,6 +5,7 @@ import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
 __version__: str
+MAX_SAMPLES_PER_GROOVE: int
 
 class GbecError(RuntimeError): ...
 class DegenerateGeometryError(GbecError): ...

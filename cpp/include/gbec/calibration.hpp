@@ -58,9 +58,14 @@ struct RefinementOptions {
   std::optional<Eigen::Isometry3d> initial_T_eff_marker;
 };
 
+/// Largest samples_per_groove accepted: more samples add no information (they lie on one fitted
+/// line), and an absurd count must fail cleanly instead of allocating gigabytes.
+inline constexpr int kMaxSamplesPerGroove = 10000;
+
 struct CalibrationOptions {
   CalibrationMethod method = CalibrationMethod::Grooves;
-  /// Points sampled on each fitted line and on each CAD groove (n ≥ 2; paper: 10).
+  /// Points sampled on each fitted line and on each CAD groove (2 ≤ n ≤ kMaxSamplesPerGroove;
+  /// paper: 10).
   int samples_per_groove = 10;
   GrooveOrientation orientation = GrooveOrientation::DigitizationOrder;
   /// Closed-form methods: fit the grooves with fit_line_robust (IRLS with robust_options) instead
@@ -167,7 +172,8 @@ struct CalibrationResult {
 
 /// Calibrate T_eff_marker from a digitization of `tool`.
 /// @throws std::invalid_argument a feature the tool lacks (the message lists the tool's names),
-///         non-finite points, a groove with fewer than 2 points, samples_per_groove < 2, or a
+///         non-finite points, a groove with fewer than 2 points, samples_per_groove outside
+///         [2, kMaxSamplesPerGroove], coordinates beyond ±1e12 mm, or a
 ///         method without the data it needs (landmarks: ≥ 3 landmarks; grooves: ≥ 1 groove),
 ///         invalid robust or refinement options.
 /// @throws DegenerateGeometryError the features used are collinear (e.g. one groove alone, or
