@@ -7,7 +7,7 @@ from collections.abc import Mapping
 from numpy.typing import ArrayLike
 
 from gbec import _core
-from gbec._arrays import as_float_array
+from gbec._arrays import as_float, as_float_array, as_int, as_mapping
 from gbec.tool import Tool
 
 CalibrationResult = _core.CalibrationResult
@@ -91,7 +91,8 @@ def calibrate(
         Landmark name -> touched point, marker frame, mm.
     method : {"grooves", "landmarks", "combined", "refine"}
     samples_per_groove : int
-        n >= 2 points per groove (paper: 10).
+        Points sampled per groove, 2 <= n <= 10000 (paper: 10; more add nothing, since they lie
+        on one fitted line).
     orientation : {"digitization-order", "best-fit"}
         How a trace is paired with its CAD groove: the first points near the CAD start
         (default), or the per-groove directions that minimise the FRE.
@@ -179,17 +180,19 @@ def calibrate(
         raise ValueError(f"unknown orientation {orientation!r}; choose one of: {', '.join(ORIENTATIONS)}")
     if loss not in LOSSES:
         raise ValueError(f"unknown loss {loss!r}; choose one of: {', '.join(LOSSES)}")
-    g = {str(k): as_float_array(v, f"groove '{k}' points") for k, v in (grooves or {}).items()}
-    lm = {str(k): as_float_array(v, f"landmark '{k}'") for k, v in (landmarks or {}).items()}
+    g = {str(k): as_float_array(v, f"groove '{k}' points") for k, v in as_mapping(grooves, "grooves").items()}
+    lm = {str(k): as_float_array(v, f"landmark '{k}'") for k, v in as_mapping(landmarks, "landmarks").items()}
+    spg = as_int(samples_per_groove, "samples_per_groove", 2, _core.MAX_SAMPLES_PER_GROOVE)
+    iterations = as_int(max_iterations, "max_iterations", 1)
     init = None if initial_T_eff_marker is None else as_float_array(initial_T_eff_marker, "initial_T_eff_marker")
     return _core.calibrate(
-        tool._model, g, lm, method, int(samples_per_groove), orientation,
-        robust=bool(robust), loss=loss, loss_scale=float(loss_scale),
-        sigma_mm=None if sigma_mm is None else float(sigma_mm), outlier_threshold=float(outlier_threshold),
-        landmark_sigma_mm=None if landmark_sigma_mm is None else float(landmark_sigma_mm),
-        endpoint_sigma_mm=None if endpoint_sigma_mm is None else float(endpoint_sigma_mm),
-        initial_T_eff_marker=init, observability_tolerance=float(observability_tolerance),
-        max_iterations=int(max_iterations),
+        tool._model, g, lm, method, spg, orientation,
+        robust=bool(robust), loss=loss, loss_scale=as_float(loss_scale, "loss_scale"),
+        sigma_mm=None if sigma_mm is None else as_float(sigma_mm, "sigma_mm"), outlier_threshold=as_float(outlier_threshold, "outlier_threshold"),
+        landmark_sigma_mm=None if landmark_sigma_mm is None else as_float(landmark_sigma_mm, "landmark_sigma_mm"),
+        endpoint_sigma_mm=None if endpoint_sigma_mm is None else as_float(endpoint_sigma_mm, "endpoint_sigma_mm"),
+        initial_T_eff_marker=init, observability_tolerance=as_float(observability_tolerance, "observability_tolerance"),
+        max_iterations=iterations,
     )
 
 
@@ -223,8 +226,8 @@ def analyse_observability(
     """
     if not isinstance(tool, Tool):
         raise TypeError(f"tool must be a gbec.Tool, got {type(tool).__name__}")
-    g = {str(k): as_float_array(v, f"groove '{k}' points") for k, v in (grooves or {}).items()}
-    lm = {str(k): as_float_array(v, f"landmark '{k}'") for k, v in (landmarks or {}).items()}
+    g = {str(k): as_float_array(v, f"groove '{k}' points") for k, v in as_mapping(grooves, "grooves").items()}
+    lm = {str(k): as_float_array(v, f"landmark '{k}'") for k, v in as_mapping(landmarks, "landmarks").items()}
     return _core.analyse_observability(
-        tool._model, g, lm, as_float_array(T_eff_marker, "T_eff_marker"), float(tolerance)
+        tool._model, g, lm, as_float_array(T_eff_marker, "T_eff_marker"), as_float(tolerance, "tolerance")
     )

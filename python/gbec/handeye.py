@@ -32,6 +32,7 @@ import numpy as np
 from numpy.typing import ArrayLike
 
 from gbec import _core
+from gbec._arrays import as_float, as_float_array, as_int
 
 HandEyeResult = _core.HandEyeResult
 AxxbResult = _core.AxxbResult
@@ -66,8 +67,8 @@ def _choice(value: str, allowed: tuple[str, ...], what: str) -> str:
     return value
 
 
-def _poses(value: ArrayLike) -> np.ndarray:
-    return np.ascontiguousarray(np.asarray(value, dtype=float))
+def _poses(value: ArrayLike, what: str) -> np.ndarray:
+    return np.ascontiguousarray(as_float_array(value, what))
 
 
 def _loss(loss: str | None) -> str:
@@ -179,23 +180,23 @@ def handeye(
     _choice(method, METHODS, "method")
     _choice(pairs, PAIRS, "pairs")
     return _core.handeye(
-        _poses(T_base_eff),
-        _poses(T_cam_marker),
+        _poses(T_base_eff, "T_base_eff"),
+        _poses(T_cam_marker, "T_cam_marker"),
         setup,
         method,
         pairs,
         bool(refine),
         _loss(loss),
-        float(loss_scale),
-        float(rotation_scale),
-        int(max_iterations),
-        float(min_rotation_deg),
-        float(max_rotation_deg),
-        float(min_axis_spread_deg),
-        float(max_angle_mismatch_deg),
-        float(max_screw_mismatch_mm),
-        float(diagnose_residual_mm),
-        float(rigidity_tolerance),
+        as_float(loss_scale, "loss_scale"),
+        as_float(rotation_scale, "rotation_scale"),
+        as_int(max_iterations, "max_iterations", 1),
+        as_float(min_rotation_deg, "min_rotation_deg"),
+        as_float(max_rotation_deg, "max_rotation_deg"),
+        as_float(min_axis_spread_deg, "min_axis_spread_deg"),
+        as_float(max_angle_mismatch_deg, "max_angle_mismatch_deg"),
+        as_float(max_screw_mismatch_mm, "max_screw_mismatch_mm"),
+        as_float(diagnose_residual_mm, "diagnose_residual_mm"),
+        as_float(rigidity_tolerance, "rigidity_tolerance"),
     )
 
 
@@ -244,20 +245,20 @@ def solve_axxb(
     """
     _choice(method, AXXB_METHODS, "AX = XB method")
     return _core.solve_axxb(
-        _poses(A),
-        _poses(B),
+        _poses(A, "A"),
+        _poses(B, "B"),
         method,
         bool(refine),
         _loss(loss),
-        float(loss_scale),
-        float(rotation_scale),
-        int(max_iterations),
-        float(min_rotation_deg),
-        float(max_rotation_deg),
-        float(min_axis_spread_deg),
-        float(max_angle_mismatch_deg),
-        float(max_screw_mismatch_mm),
-        float(rigidity_tolerance),
+        as_float(loss_scale, "loss_scale"),
+        as_float(rotation_scale, "rotation_scale"),
+        as_int(max_iterations, "max_iterations", 1),
+        as_float(min_rotation_deg, "min_rotation_deg"),
+        as_float(max_rotation_deg, "max_rotation_deg"),
+        as_float(min_axis_spread_deg, "min_axis_spread_deg"),
+        as_float(max_angle_mismatch_deg, "max_angle_mismatch_deg"),
+        as_float(max_screw_mismatch_mm, "max_screw_mismatch_mm"),
+        as_float(rigidity_tolerance, "rigidity_tolerance"),
     )
 
 
@@ -304,17 +305,17 @@ def solve_axzb(
     """
     _choice(method, AXZB_METHODS, "AX = ZB method")
     return _core.solve_axzb(
-        _poses(A),
-        _poses(B),
+        _poses(A, "A"),
+        _poses(B, "B"),
         method,
         bool(refine),
         _loss(loss),
-        float(loss_scale),
-        float(rotation_scale),
-        int(max_iterations),
-        float(min_axis_spread_deg),
-        float(max_angle_mismatch_deg),
-        float(max_screw_mismatch_mm),
-        float(rigidity_tolerance),
+        as_float(loss_scale, "loss_scale"),
+        as_float(rotation_scale, "rotation_scale"),
+        as_int(max_iterations, "max_iterations", 1),
+        as_float(min_axis_spread_deg, "min_axis_spread_deg"),
+        as_float(max_angle_mismatch_deg, "max_angle_mismatch_deg"),
+        as_float(max_screw_mismatch_mm, "max_screw_mismatch_mm"),
+        as_float(rigidity_tolerance, "rigidity_tolerance"),
     )
 

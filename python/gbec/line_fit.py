@@ -5,11 +5,13 @@ from __future__ import annotations
 from numpy.typing import ArrayLike
 
 from gbec import _core
-from gbec._arrays import as_float_array
+from gbec._arrays import as_float, as_float_array
 
 LineFit = _core.LineFit
 
-__all__ = ["LineFit", "fit_line", "fit_line_robust"]
+__all__ = ["LOSSES", "LineFit", "fit_line", "fit_line_robust"]
+
+LOSSES = ("huber", "cauchy", "none")
 
 
 def fit_line(points: ArrayLike, weights: ArrayLike | None = None) -> LineFit:
@@ -75,7 +77,10 @@ def fit_line_robust(
         As :func:`fit_line`, with ``.weights`` the final IRLS weights, ``.sigma`` the robust
         sigma (mm) and ``.outliers`` the flagged point indices.
     """
+    if loss not in LOSSES:
+        raise ValueError(f"unknown loss {loss!r}; choose one of: {', '.join(LOSSES)}")
     return _core.fit_line_robust(
-        as_float_array(points, "points"), loss, float(loss_scale),
-        None if sigma_mm is None else float(sigma_mm), float(outlier_threshold),
+        as_float_array(points, "points"), loss, as_float(loss_scale, "loss_scale"),
+        None if sigma_mm is None else as_float(sigma_mm, "sigma_mm"),
+        as_float(outlier_threshold, "outlier_threshold"),
     )

@@ -9,6 +9,7 @@ import numpy as np
 from numpy.typing import ArrayLike
 
 from gbec import _core
+from gbec._arrays import as_float, as_float_array, as_int
 from gbec.io.pose_stream import PoseStream
 
 __all__ = ["PIVOT_METHODS", "PivotCalibration", "pivot_calibration"]
@@ -95,13 +96,14 @@ def pivot_calibration(
         frames = T_cam_probe.frame[T_cam_probe.valid]
         missing = T_cam_probe.num_missing
     else:
-        poses = np.asarray(T_cam_probe, dtype=float)
+        poses = as_float_array(T_cam_probe, "T_cam_probe")
         if poses.ndim != 3 or poses.shape[1:] != (4, 4):
             raise ValueError(f"T_cam_probe must have shape (N, 4, 4), got {poses.shape}")
         keep = ~np.isnan(poses).all(axis=(1, 2))
         missing = int(np.count_nonzero(~keep))
         poses = poses[keep]
-    r = _core.pivot_calibration(np.ascontiguousarray(poses), method, float(min_rotation_spread_deg), int(min_poses))
+    r = _core.pivot_calibration(np.ascontiguousarray(poses), method, as_float(min_rotation_spread_deg, "min_rotation_spread_deg"),
+                                 as_int(min_poses, "min_poses", 2))
     return PivotCalibration(
         tip=np.array(r.tip), pivot=np.array(r.pivot), rms=float(r.rms), max=float(r.max),
         residuals=np.array(r.residuals), rotation_spread_deg=float(r.rotation_spread_deg),

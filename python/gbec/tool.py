@@ -30,6 +30,7 @@ import numpy as np
 from numpy.typing import ArrayLike
 
 from gbec import _core
+from gbec._arrays import as_float_array, as_mapping
 from gbec._atomic import atomic_write
 from gbec.errors import InputError
 
@@ -41,8 +42,8 @@ _TOP_KEYS = {"name", "units", "flange", "landmarks", "grooves"}
 
 def _xyz(value: ArrayLike, what: str) -> np.ndarray:
     try:
-        a = np.asarray(value, dtype=float)
-    except (TypeError, ValueError):
+        a = as_float_array(value, what)
+    except ValueError:
         raise ValueError(f"{what} must be 3 numbers, got {value!r}") from None
     if a.shape != (3,):
         raise ValueError(f"{what} must be 3 numbers [x, y, z], got shape {a.shape}")
@@ -74,8 +75,8 @@ class Tool:
         grooves: Mapping[str, tuple[ArrayLike | str, ArrayLike | str]] | None = None,
         name: str = "",
     ) -> None:
-        lms = [(str(k), _xyz(v, f"landmark '{k}'")) for k, v in (landmarks or {}).items()]
-        self._init(lms, self._resolve_grooves(grooves or {}, dict(lms)), name)
+        lms = [(str(k), _xyz(v, f"landmark '{k}'")) for k, v in as_mapping(landmarks, "landmarks").items()]
+        self._init(lms, self._resolve_grooves(as_mapping(grooves, "grooves"), dict(lms)), name)
 
     def _init(self, landmarks: list, grooves: list, name: str) -> None:
         self._model = _core.ToolModel(landmarks, grooves, name)
@@ -128,13 +129,19 @@ class Tool:
         landmarks : mapping, optional
             Extra named points.
         """
-        base = _core.ToolModel.circular_flange(
-            float(radius), [float(t) for t in thetas_deg], [float(h) for h in heights], [], ""
-        )
+        r = as_float_array(radius, "radius")
+        if r.shape != ():
+            raise ValueError(f"radius must be one number (mm), got shape {r.shape}")
+        angles = as_float_array(thetas_deg, "thetas_deg")
+        hs = as_float_array(heights, "heights")
+        for arr, what in ((angles, "thetas_deg"), (hs, "heights")):
+            if arr.ndim != 1:
+                raise ValueError(f"{what} must be a sequence of numbers, got shape {arr.shape}")
+        base = _core.ToolModel.circular_flange(float(r), angles.tolist(), hs.tolist(), [], "")
         lms = [(n, np.asarray(p)) for n, p in base.landmarks]
-        lms += [(str(k), _xyz(v, f"landmark '{k}'")) for k, v in (landmarks or {}).items()]
+        lms += [(str(k), _xyz(v, f"landmark '{k}'")) for k, v in as_mapping(landmarks, "landmarks").items()]
         tool = cls.__new__(cls)
-        tool._init(lms, cls._resolve_grooves(grooves or {}, dict(lms)), name)
+        tool._init(lms, cls._resolve_grooves(as_mapping(grooves, "grooves"), dict(lms)), name)
         return tool
 
     # -- accessors ---------------------------------------------------------------------------
