@@ -377,3 +377,13 @@ def test_digitization_with_bom_and_crlf(tmp_path):
     assert list(d.grooves) == list(ref.grooves) and list(d.landmarks) == list(ref.landmarks)
     for k in ref.grooves:
         np.testing.assert_array_equal(d.grooves[k], ref.grooves[k])
+
+
+def test_convert_quotes_a_state_holding_a_comma_so_the_output_reads_back(tmp_path, capsys):
+    text = (FIX / "ndi_capi.csv").read_text().replace("2103,01,0,Missing", '2103,01,0,"Missing, partly"', 1)
+    src = write(tmp_path / "capi.csv", text)
+    out = tmp_path / "out.csv"
+    assert main(["convert", str(src), "-o", str(out)]) == 0, capsys.readouterr().err
+    back = read_tracker(out)
+    assert back["01"].status.tolist() == ["OK", "OK", "Missing, partly"]
+    np.testing.assert_allclose(back["02"].T[back["02"].valid], read_tracker(src)["02"].poses(), atol=1e-7)

@@ -23,6 +23,7 @@ a missing transform written as ``Missing`` with empty fields.
 
 from __future__ import annotations
 
+import csv
 import io as _io
 import os
 import re
@@ -257,7 +258,8 @@ def write_ndi_track(
         label = f"Port {k + 1}" if old_layout else f"Port 0x{k + 1:02X}: {s.name}  s/n:{s.meta.get('serial', '') or f'{k + 1:08d}'}"
         head += [label, "Frame"] + ([] if old_layout else ["Time [sec]"]) + ["Face", "State"] + _POSE_COLS + ["Error", "Markers"]
     buf = _io.StringIO()
-    buf.write(",".join(head) + "\n")
+    out = csv.writer(buf, lineterminator="\n")  # quotes a name or state holding a comma, as read
+    out.writerow(head)
     bad = f"{BAD_FLOAT:.6E}"
     quats = []
     for s in streams:
@@ -280,5 +282,5 @@ def write_ndi_track(
             else:
                 st = str(s.status[i]) if str(s.status[i]).upper() != "OK" else "Missing"
                 fields += [st] + [bad] * 7 + ["0.0000", "0"]
-        buf.write(",".join(fields) + "\n")
+        out.writerow(fields)
     atomic_write(path, buf.getvalue())

@@ -21,6 +21,7 @@ pose fields are all empty or ``nan`` is a missing pose. The stream is named afte
 
 from __future__ import annotations
 
+import csv
 import io as _io
 import os
 import re
@@ -238,6 +239,7 @@ def write_ros_pose_csv(path: str | os.PathLike, streams: list[PoseStream], units
     """Write streams of one recording (same frames) as a ROS-style pose CSV, missing as zeros."""
     scale = UNIT_SCALE[units]
     buf = _io.StringIO()
+    out = csv.writer(buf, lineterminator="\n")  # quotes a label holding a comma, as read
     n = len(streams[0])
     for i in range(n):
         for s in streams:
@@ -245,7 +247,7 @@ def write_ros_pose_csv(path: str | os.PathLike, streams: list[PoseStream], units
                 q = matrix_to_quaternion(s.T[i, :3, :3])
                 t = s.T[i, :3, 3] / scale
                 vals = list(t) + [q[1], q[2], q[3], q[0]]
-                buf.write(s.name + "," + ",".join(f"{v:.9f}" for v in vals) + "\n")
+                out.writerow([s.name] + [f"{v:.9f}" for v in vals])
             else:
-                buf.write(s.name + ",0,0,0,0,0,0,0\n")
+                out.writerow([s.name] + ["0"] * 7)
     atomic_write(path, buf.getvalue())
