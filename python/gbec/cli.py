@@ -13,6 +13,7 @@ from __future__ import annotations
 
 import argparse
 import json
+import os
 import sys
 import traceback
 import warnings
@@ -619,6 +620,9 @@ def main(argv: Sequence[str] | None = None) -> int:
         warnings.simplefilter("always", gbec.io.GbecWarning)
         try:
             code = int(args.func(args))
+        except BrokenPipeError:  # `gbec info FILE | head` closed our stdout: not an error
+            os.dup2(os.open(os.devnull, os.O_WRONLY), sys.stdout.fileno())
+            return EXIT_OK
         except (ValueError, GbecError, OSError) as e:  # user error: one line, no traceback
             _flush_warnings(args.command, caught)
             msg = str(e).replace("\n", " ")

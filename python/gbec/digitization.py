@@ -19,7 +19,7 @@ import numpy as np
 
 from gbec._atomic import atomic_write
 from gbec.errors import InputError
-from gbec.io._text import read_utf8
+from gbec._textio import read_utf8
 
 __all__ = ["Digitization"]
 

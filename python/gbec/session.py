@@ -33,7 +33,7 @@ import numpy as np
 from gbec.digitization import Digitization
 from gbec.errors import GbecError, InputError
 from gbec.io import FORMATS, read_tracker, select_tool
-from gbec.io._text import read_utf8
+from gbec._textio import read_utf8
 from gbec.io.pose_stream import PoseStream, ProgressFn
 from gbec.pivot import pivot_calibration
 from gbec.tool import Tool

@@ -32,6 +32,7 @@ from numpy.typing import ArrayLike
 from gbec import _core
 from gbec._arrays import as_float_array, as_mapping
 from gbec._atomic import atomic_write
+from gbec._textio import read_utf8
 from gbec.errors import InputError
 
 __all__ = ["Tool"]
@@ -174,7 +175,7 @@ class Tool:
         """
         path = Path(path)
         try:
-            text = path.read_text(encoding="utf-8")
+            text = read_utf8(path, "tool file")
         except OSError as e:
             raise InputError(path, f"cannot read tool file: {e.strerror}") from None
         try:

@@ -460,3 +460,31 @@ def test_demo_refine_reports_uncertainty_and_observability(capsys):
     rot = [float(v) for v in line.split("rotation ")[1].split(" deg")[0].split(", ")]
     assert len(rot) == 3 and all(0.0 < v < 0.2 for v in rot)
     assert "observability: rank 6/6" in out
+
+
+def test_tool_file_encodings(tmp_path):
+    body = '[landmarks]\na = [0, 0, 0]\nb = [10, 0, 0]\nc = [0, 10, 0]\n'
+    bom = tmp_path / "bom.toml"
+    bom.write_bytes(b"\xef\xbb\xbf" + body.encode())
+    assert np.allclose(gbec.Tool.from_file(bom).landmarks["b"], [10, 0, 0])
+    latin = tmp_path / "latin.toml"
+    latin.write_bytes(b'name = "caf\xe9"\n' + body.encode())
+    with pytest.raises(gbec.InputError, match=r"latin.toml:1: the tool file is not UTF-8 text \(byte 0xe9\)") as e:
+        gbec.Tool.from_file(latin)
+    assert e.value.line == 1
+
+
+def test_cli_output_into_a_closed_pipe_is_not_an_error():
+    import os
+    import subprocess
+    import sys
+    from pathlib import Path
+
+    gbec_cmd = Path(sys.executable).with_name("gbec")
+    r, w = os.pipe()
+    os.close(r)  # like `gbec demo | head -0`: the reader is gone before we write
+    try:
+        proc = subprocess.run([str(gbec_cmd), "demo"], stdout=w, stderr=subprocess.PIPE, text=True, timeout=60)
+    finally:
+        os.close(w)
+    assert proc.returncode == 0 and proc.stderr == ""

@@ -10,12 +10,12 @@ from pathlib import Path
 
 import numpy as np
 
+from gbec._textio import UTF8_BOM, read_utf8
 from gbec.errors import InputError
 from gbec.io.pose_stream import BAD_FLOAT, ProgressFn
 
 __all__ = ["csv_rows", "numeric_columns", "read_text", "read_utf8", "split_lines"]
 
-UTF8_BOM = b"\xef\xbb\xbf"
 _LINE_END = re.compile(r"\r\n|\r|\n")
 
 
@@ -46,17 +46,6 @@ def read_text(path: str | os.PathLike, what: str = "tracker file") -> str:
     if not text.strip():
         raise InputError(path, f"the {what} is empty")
     return text
-
-
-def read_utf8(path: str | os.PathLike, what: str) -> str:
-    """A UTF-8 text file (a byte order mark is dropped); InputError naming the line of the first
-    byte that is not UTF-8. OSError passes through for the caller to word."""
-    data = Path(path).read_bytes().removeprefix(UTF8_BOM)
-    try:
-        return data.decode("utf-8")
-    except UnicodeDecodeError as e:
-        line = data.count(b"\n", 0, e.start) + 1
-        raise InputError(path, f"the {what} is not UTF-8 text (byte 0x{data[e.start]:02x}); save it as UTF-8", line) from None
 
 
 def csv_rows(
