@@ -14,9 +14,18 @@ from gbec._textio import UTF8_BOM, read_utf8
 from gbec.errors import InputError
 from gbec.io.pose_stream import BAD_FLOAT, ProgressFn
 
-__all__ = ["csv_rows", "numeric_columns", "read_text", "read_utf8", "split_lines"]
+__all__ = ["csv_rows", "is_number", "numeric_columns", "read_text", "read_utf8", "split_lines"]
 
 _LINE_END = re.compile(r"\r\n|\r|\n")
+
+
+def is_number(s: str) -> bool:
+    """Whether a field parses as a float (header and format sniffing)."""
+    try:
+        float(s)
+    except ValueError:
+        return False
+    return True
 
 
 def split_lines(text: str) -> list[str]:

@@ -7,6 +7,7 @@ import os
 from pathlib import Path
 
 from gbec.errors import InputError
+from gbec.io._text import is_number
 
 __all__ = ["FORMATS", "detect_format"]
 
@@ -16,13 +17,6 @@ FORMATS = ("ndi-track", "ndi-capi", "plus", "ros-pose", "pose-table")
 #: Units each format is read in when none are given.
 DEFAULT_UNITS = {"ndi-track": "mm", "ndi-capi": "mm", "plus": "mm", "ros-pose": "m", "pose-table": None}
 
-
-def _number(s: str) -> bool:
-    try:
-        float(s)
-    except ValueError:
-        return False
-    return True
 
 
 def detect_format(path: str | os.PathLike, head: bytes | None = None) -> str:
@@ -60,7 +54,7 @@ def detect_format(path: str | os.PathLike, head: bytes | None = None) -> str:
         return "ndi-capi"
     if low[:8] == ["label", "x", "y", "z", "qx", "qy", "qz", "qw"]:
         return "ros-pose"
-    if len(first) == 8 and not _number(first[0]) and all(_number(f) for f in first[1:]):
+    if len(first) == 8 and not is_number(first[0]) and all(is_number(f) for f in first[1:]):
         return "ros-pose"
     names = set(low)
     if {"x", "y", "z", "qw", "qx", "qy", "qz"} <= names or {"x_mm", "qw"} <= names or {"x_m", "qw"} <= names or "m00" in names or "t00" in names:

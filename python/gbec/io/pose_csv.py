@@ -31,7 +31,7 @@ import numpy as np
 
 from gbec._atomic import atomic_write
 from gbec.errors import InputError
-from gbec.io._text import csv_rows, int_column, numeric_columns, read_text
+from gbec.io._text import csv_rows, int_column, is_number, numeric_columns, read_text
 from gbec.io.pose_stream import (
     UNIT_SCALE,
     PoseStream,
@@ -47,13 +47,6 @@ ROS_COLUMNS = ["label", "x", "y", "z", "qx", "qy", "qz", "qw"]
 _MAT = re.compile(r"^[mt]([0-3])([0-3])$")
 _KNOWN = ("frame", "frame#", "index", "time", "timestamp", "time [sec]", "t_sec", "time_s", "qw", "qx", "qy", "qz")
 
-
-def _is_number(s: str) -> bool:
-    try:
-        float(s)
-    except ValueError:
-        return False
-    return True
 
 
 def read_ros_pose_csv(
