@@ -14,18 +14,22 @@ if(NOT DEFINED PROJECT_IS_TOP_LEVEL)
     set(PROJECT_IS_TOP_LEVEL OFF)
   endif()
 endif()
-option(GBEC_BUILD_TESTS "Build the GoogleTest suite and the consumer-example test" ${PROJECT_IS_TOP_LEVEL})
-option(GBEC_BUILD_BENCHMARKS "Build the C++ halves of the benchmarks in bench/" ${PROJECT_IS_TOP_LEVEL})
+# Under scikit-build-core (pip install .) only the extension is wanted unless asked for: `make test`
+# passes -DGBEC_BUILD_TESTS=ON so its one build directory serves the tests too.
+if(SKBUILD)
+  set(GBEC_DEV_DEFAULT OFF)
+else()
+  set(GBEC_DEV_DEFAULT ${PROJECT_IS_TOP_LEVEL})
+endif()
+option(GBEC_BUILD_TESTS "Build the GoogleTest suite and the consumer-example test" ${GBEC_DEV_DEFAULT})
+option(GBEC_BUILD_BENCHMARKS "Build the C++ halves of the benchmarks in bench/" ${GBEC_DEV_DEFAULT})
 option(GBEC_BUILD_PYTHON "Build the pybind11 extension gbec._core" OFF)
 option(GBEC_WERROR "Treat compiler warnings as errors (for CI)" OFF)
 # AddressSanitizer + UndefinedBehaviorSanitizer on every gbec target (the library, the tests and
 # the consumer tests they build); `make test-sanitize` builds the tests with it in build/sanitize.
 option(GBEC_SANITIZE "Build with -fsanitize=address,undefined -fno-sanitize-recover=undefined" OFF)
 if(SKBUILD)
-  # Under scikit-build-core (pip install .) only the extension is wanted.
   set(GBEC_BUILD_PYTHON ON)
-  set(GBEC_BUILD_TESTS OFF)
-  set(GBEC_BUILD_BENCHMARKS OFF)
 endif()
 
 # Release by default, when gbec is the top-level project only: an embedding project's build type

@@ -15,26 +15,34 @@ $(VENV)/.setup-stamp: scripts/setup.sh requirements-dev.txt
 	scripts/setup.sh $(VENV)
 	touch $@
 
-build-cpp: setup
-	cmake -S . -B $(BUILD)/cpp -G Ninja -DCMAKE_BUILD_TYPE=Release
-	cmake --build $(BUILD)/cpp -j$(JOBS)
-
-# The Python package, built by scikit-build-core into the virtual environment.
+# One Release build directory serves the Python extension and the C++ tests and benchmarks:
+# scikit-build-core configures and builds it (pip install), so the library is compiled once.
+# `make demo`/`make docs` build the extension alone; the test targets switch the C++ tests and
+# benchmarks on in the same directory (DEV=ON, a target-specific value their prerequisites see),
+# which adds those targets without recompiling the library.
+DEV ?= OFF
 install: setup
 	CMAKE_BUILD_PARALLEL_LEVEL=$(JOBS) $(PY) -m pip install --quiet --no-build-isolation --no-deps \
-	  -Cbuild-dir=$(BUILD)/py .
+	  -Cbuild-dir=$(BUILD)/py -Ccmake.define.GBEC_BUILD_TESTS=$(DEV) \
+	  -Ccmake.define.GBEC_BUILD_BENCHMARKS=$(DEV) .
 
-build: build-cpp install
+build-cpp: DEV = ON
+build-cpp: install
+
+build: DEV = ON
+build: install
 
 demo: install
 	$(VENV)/bin/gbec demo
 
-test-cpp: build-cpp
-	ctest --test-dir $(BUILD)/cpp --output-on-failure -j$(JOBS)
+test-cpp: DEV = ON
+test-cpp: install
+	ctest --test-dir $(BUILD)/py --output-on-failure -j$(JOBS)
 
 test-python: install
 	$(PY) -m pytest -q tests/python
 
+test: DEV = ON
 test: test-cpp test-python
 
 # The C++ tests under AddressSanitizer + UndefinedBehaviorSanitizer (Debug, at -O1 to keep the
@@ -48,6 +56,7 @@ test-sanitize: setup
 	$(SANITIZE_ENV) cmake --build $(BUILD)/sanitize -j$(JOBS)
 	$(SANITIZE_ENV) ctest --test-dir $(BUILD)/sanitize --output-on-failure -j$(JOBS)
 
+bench: DEV = ON
 bench: build
 	for f in bench/bench_*.py; do echo "== $$f"; $(PY) $$f || exit 1; done
 

@@ -2,7 +2,7 @@
 
 1. register_points with 16 and 80 points and calibrate (grooves method, the TMS holder's
    8 grooves x 52 points), from Python through the bindings, in C++ (bench/bench_core.cpp, built
-   by `make build-cpp` as build/cpp/bench_core), and as a plain numpy implementation of the same
+   by `make build` as build/py/bench_core), and as a plain numpy implementation of the same
    method; all three must agree on the result.
 2. Every calibrate method from Python, split into the Python wrapper (gbec.calibrate's argument
    checks), the binding (_core.calibrate: numpy -> Eigen conversion, options, the result object)
@@ -65,9 +65,9 @@ def median_us(fn, number: int, repeat: int = 15) -> float:
 
 def cpp_timings() -> dict[str, float]:
     build = Path(os.environ.get("BUILD", "build"))
-    exe = build / "cpp" / "bench_core"
+    exe = build / "py" / "bench_core"
     if not exe.exists():
-        print(f"(C++ timings skipped: {exe} not built; run `make build-cpp`)")
+        print(f"(C++ timings skipped: {exe} not built; run `make build`)")
         return {}
     out = subprocess.run([str(exe)], check=True, capture_output=True, text=True).stdout
     return {k: float(v) for k, v in (line.split() for line in out.splitlines())}
