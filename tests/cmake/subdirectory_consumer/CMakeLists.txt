@@ -24,5 +24,13 @@ if(NOT TARGET gbec::gbec)
   message(FATAL_ERROR "add_subdirectory(gbec) did not define gbec::gbec")
 endif()
 
+# The executable's link line is computed when this project is generated, so a `::` name in gbec's
+# link interface (Ceres::ceres, Eigen3::Eigen) that does not resolve to a target fails the
+# configure step (policy CMP0028). The test then compiles the consumer's source as an object library with gbec's
+# usage requirements (include directories, Eigen, C++17) and does not build the library a third
+# time: the main build compiled and linked it, and cpp_consumer_example links and runs this same
+# main.cpp against the installed package.
 add_executable(gbec_consumer ${GBEC_SOURCE_DIR}/examples/cpp_consumer/main.cpp)
 target_link_libraries(gbec_consumer PRIVATE gbec::gbec)
+add_library(gbec_consumer_object OBJECT ${GBEC_SOURCE_DIR}/examples/cpp_consumer/main.cpp)
+target_link_libraries(gbec_consumer_object PRIVATE gbec::gbec)
