@@ -83,7 +83,8 @@ if(GBEC_BUILD_TESTS)
   foreach(test_source ${GBEC_TEST_SOURCES})
     get_filename_component(test_name ${test_source} NAME_WE)
     add_executable(${test_name} ${test_source})
-    target_include_directories(${test_name} PRIVATE ${CMAKE_CURRENT_SOURCE_DIR}/tests/cpp)
+    # cpp/src too: test_csv_scan tests an internal of the library (the readers' fast path).
+    target_include_directories(${test_name} PRIVATE ${CMAKE_CURRENT_SOURCE_DIR}/tests/cpp ${CMAKE_CURRENT_SOURCE_DIR}/cpp/src)
     # Ceres too: some tests cross-check against ceres::Covariance directly.
     target_link_libraries(${test_name} PRIVATE gbec Ceres::ceres GTest::gtest_main)
     gbec_set_warnings(${test_name})

@@ -66,5 +66,6 @@ auto deprecated_alias(D C::*member, const char* old_name, const char* new_name) 
 void bind_core(py::module_& m);     // registration, line fit, tool model, calibration
 void bind_handeye(py::module_& m);  // AX=XB / AX=ZB baselines
 void bind_pivot(py::module_& m);    // probe pivot calibration
+void bind_io(py::module_& m);       // the fast path of the CSV readers
 
 }  // namespace gbec::python

@@ -18,4 +18,5 @@ PYBIND11_MODULE(_core, m) {
   // Further areas register here, one line each (see bindings.hpp).
   gbec::python::bind_handeye(m);
   gbec::python::bind_pivot(m);
+  gbec::python::bind_io(m);
 }

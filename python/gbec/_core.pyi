@@ -247,6 +247,26 @@ def _calibrate_stage_times(
     method: str = "grooves",
     samples_per_groove: int = 10,
 ) -> dict[str, float]: ...
+def _scan_csv(
+    data: bytes,
+    start: int,
+    first_line: int,
+    kinds: str,
+    skip_comments: bool = False,
+    drop_trailing_empty: bool = False,
+    max_field_chars: int = 256,
+) -> (
+    tuple[
+        NDArray[np.int64],
+        NDArray[np.float64],
+        NDArray[np.uint8],
+        NDArray[np.int64],
+        NDArray[np.uint8],
+        list[tuple[list[str], NDArray[np.int32]]],
+    ]
+    | str
+):
+    """The readers' fast path (gbec.io._text.scan_block): the rows of data[start:], or why not."""
 
 class PivotResult:
     @property
