@@ -35,7 +35,21 @@ import numpy as np
 from gbec._atomic import atomic_write
 from gbec.errors import InputError, shown
 from gbec.io._poses import UNIT_SCALE, poses_from_quaternions
-from gbec.io._text import BAD_FLOAT, csv_rows, int_column, numeric_columns, read_text
+from gbec.io._text import (
+    BAD_FLOAT,
+    MAX_MAGNITUDE,
+    csv_rows,
+    decode_text,
+    fast_or_none,
+    head_rows,
+    in_range,
+    int_column,
+    numeric_columns,
+    plain,
+    read_data,
+    read_text,
+    scan_block,
+)
 from gbec.pose_stream import PoseStream, ProgressFn
 from gbec.rotations import matrix_to_quaternion
 
@@ -119,7 +133,49 @@ def read_ndi_track(
         Keyed by tool name (the text between ``Port ...:`` and ``s/n:``, or ``Port 1`` in old files).
     """
     spath = str(path)
-    text = read_text(path) if text is None else text
+    if text is None:
+        data = read_data(path)
+        streams = fast_or_none(_read_ndi_track_fast, spath, data, units, accept_states)
+        if streams is not None:
+            if progress is not None:
+                progress(1.0)
+            return streams
+        text = decode_text(path, data)
+    return _read_ndi_track_careful(spath, text, units, accept_states, progress)
+
+
+def _ndi_keys(blocks: list[dict]) -> list[tuple[str, str, str]]:
+    """(key, port, serial) of each tool block: the tool's name, or its whole label where two
+    tools have the same name."""
+    names = [_parse_label(b["label"]) for b in blocks]
+    plain_names = Counter(n for _, n, _ in names)
+    return [(name if plain_names[name] == 1 else blk["label"], port, serial)
+            for blk, (port, name, serial) in zip(blocks, names)]
+
+
+def _ndi_track_stream(
+    blk: dict, key: tuple[str, str, str], frame: np.ndarray, time: np.ndarray | None, status: np.ndarray,
+    ok: np.ndarray, vals: np.ndarray, line_arr: np.ndarray, spath: str, units: str, scale: float,
+) -> PoseStream:
+    """The stream of one tool block from its columns (both paths): ``vals`` (N, 8) holds Q0..Tz
+    and Error, NaN where the state is not accepted or the field is BAD_FLOAT."""
+    name, port, serial = key
+    valid = ok & np.all(np.isfinite(vals[:, :7]), axis=1)
+    T = np.full((len(frame), 4, 4), np.nan)
+    if np.any(valid):
+        T[valid] = poses_from_quaternions(vals[valid, :4], vals[valid, 4:7] * scale, line_arr[valid], spath)
+    error = np.where(valid, vals[:, 7] * scale, np.nan)
+    return PoseStream(
+        name=name, frame=frame, time=time, T=T, valid=valid, status=status, error=error,
+        label=blk["label"], source=spath, format="ndi-track", units=units,
+        meta={"port": port, "serial": serial, "layout": "current" if time is not None else "old"},
+    )
+
+
+def _read_ndi_track_careful(
+    spath: str, text: str, units: str, accept_states: Collection[str], progress: ProgressFn | None
+) -> dict[str, PoseStream]:
+    """read_ndi_track's careful path: any text, every problem named by file and line."""
     rows, lines = csv_rows(text, progress, drop_trailing_empty=True, path=spath)
     if not rows:
         raise InputError(spath, "the tracker file is empty")
@@ -144,10 +200,7 @@ def read_ndi_track(
     accept = {s.lower() for s in accept_states}
     scale = UNIT_SCALE[units]
     out: dict[str, PoseStream] = {}
-    names = [_parse_label(b["label"]) for b in blocks]
-    plain = Counter(n for _, n, _ in names)
-    for blk, (port, name, serial) in zip(blocks, names):
-        key = name if plain[name] == 1 else blk["label"]
+    for blk, key in zip(blocks, _ndi_keys(blocks)):
         frame = int_column(cells[:, blk["frame"]], "Frame", line_arr, spath)
         time = None
         if blk["time"] is not None:
@@ -160,16 +213,58 @@ def read_ndi_track(
             vals[ok] = numeric_columns(
                 cells[ok][:, blk["pose"] + [blk["error"]]], _POSE_COLS + ["Error"], line_arr[ok], spath, allow_bad_float=True
             )
-        valid = ok & np.all(np.isfinite(vals[:, :7]), axis=1)
-        T = np.full((len(rows), 4, 4), np.nan)
-        if np.any(valid):
-            T[valid] = poses_from_quaternions(vals[valid, :4], vals[valid, 4:7] * scale, line_arr[valid], spath)
-        error = np.where(valid, vals[:, 7] * scale, np.nan)
-        out[key] = PoseStream(
-            name=key, frame=frame, time=time, T=T, valid=valid, status=status, error=error,
-            label=blk["label"], source=spath, format="ndi-track", units=units,
-            meta={"port": port, "serial": serial, "layout": "current" if time is not None else "old"},
-        )
+        out[key[0]] = _ndi_track_stream(blk, key, frame, time, status, ok, vals, line_arr, spath, units, scale)
+    return out
+
+
+def _read_ndi_track_fast(
+    spath: str, data: bytes, units: str, accept_states: Collection[str]
+) -> dict[str, PoseStream] | None:
+    """read_ndi_track's fast path (the header the careful way, the rows in one pass in the C++
+    core); None, or an InputError, for anything else than a plain file: the careful path then
+    reads it and says what is wrong. On the files it reads, the same streams, bit for bit."""
+    head = head_rows(data, 1, spath, drop_trailing_empty=True)
+    if head is None:
+        return None
+    header, hline = head.rows[0], head.lines[0]
+    blocks = _ndi_header(header, spath, hline)
+    kinds = ["-"] * len(header)
+    kinds[0] = "i"
+    for blk in blocks:
+        kinds[blk["frame"]] = "i"
+        if blk["time"] is not None:
+            kinds[blk["time"]] = "f"
+        kinds[blk["state"]] = "s"
+        for c in blk["pose"] + [blk["error"]]:
+            kinds[c] = "f"
+    block = scan_block(data, head.end, hline + 1, "".join(kinds), drop_trailing_empty=True)
+    if block is None or len(block) == 0:
+        return None
+    counts, st = block.number(0)
+    if not plain(st) or np.any(counts != len(blocks)):
+        return None
+    accept = {s.lower() for s in accept_states}
+    scale = UNIT_SCALE[units]
+    out: dict[str, PoseStream] = {}
+    for blk, key in zip(blocks, _ndi_keys(blocks)):
+        frame, st = block.number(blk["frame"])
+        if not plain(st):
+            return None
+        time = None
+        if blk["time"] is not None:
+            time, st = block.number(blk["time"])
+            if not plain(st) or not in_range(time):
+                return None
+            time = time.copy()
+        states, codes = block.text(blk["state"])
+        ok = np.array([v.lower() in accept for v in states], dtype=bool)[codes]
+        status = np.array(states, dtype=str)[codes]
+        vals, st = block.numbers(blk["pose"] + [blk["error"]])  # a copy: NaN where not ok or BAD_FLOAT
+        if not plain(st[ok]):
+            return None
+        vals[~ok] = np.nan
+        vals[np.abs(vals) > MAX_MAGNITUDE] = np.nan
+        out[key[0]] = _ndi_track_stream(blk, key, frame.copy(), time, status, ok, vals, block.lines, spath, units, scale)
     return out
 
 

@@ -33,7 +33,19 @@ import numpy as np
 from gbec._atomic import atomic_write
 from gbec.errors import InputError, shown
 from gbec.io._poses import UNIT_SCALE, poses_from_matrices, poses_from_quaternions
-from gbec.io._text import csv_rows, int_column, numeric_columns, read_text, split_lines
+from gbec.io._text import (
+    csv_rows,
+    decode_text,
+    fast_or_none,
+    head_rows,
+    in_range,
+    int_column,
+    numeric_columns,
+    plain,
+    read_data,
+    scan_block,
+    split_lines,
+)
 from gbec.pose_stream import PoseStream, ProgressFn
 from gbec.rotations import matrix_to_quaternion
 
@@ -54,7 +66,19 @@ def read_ros_pose_csv(
 ) -> dict[str, PoseStream]:
     """Read a ROS-style ``label,x,y,z,qx,qy,qz,qw`` pose log; see the module docstring."""
     spath = str(path)
-    text = read_text(path) if text is None else text
+    if text is None:
+        data = read_data(path)
+        streams = fast_or_none(_read_ros_pose_fast, spath, data, units)
+        if streams is not None:
+            if progress is not None:
+                progress(1.0)
+            return streams
+        text = decode_text(path, data)
+    return _read_ros_pose_careful(spath, text, units, progress)
+
+
+def _read_ros_pose_careful(spath: str, text: str, units: str, progress: ProgressFn | None) -> dict[str, PoseStream]:
+    """read_ros_pose_csv's careful path: any text, every problem named by file and line."""
     rows, lines = csv_rows(text, progress, skip_comments=True, path=spath)
     if rows and [c.lower() for c in rows[0]] == ROS_COLUMNS:
         rows, lines = rows[1:], lines[1:]
@@ -68,22 +92,54 @@ def read_ros_pose_csv(
     cells = np.array(rows, dtype=object)
     line_arr = np.asarray(lines)
     vals = numeric_columns(cells[:, 1:], ROS_COLUMNS[1:], line_arr, spath)
-    labels = cells[:, 0].tolist()
-    sample = np.empty(len(rows), dtype=np.int64)
-    seen: set[str] = set()
-    by_label: dict[str, list[int]] = {}
-    k = 0
-    for i, lab in enumerate(labels):
-        if lab in seen:
-            k += 1
-            seen = set()
-        seen.add(lab)
-        sample[i] = k
-        by_label.setdefault(lab, []).append(i)
+    codes: dict[str, int] = {}
+    label_codes = np.fromiter((codes.setdefault(lab, len(codes)) for lab in cells[:, 0].tolist()), dtype=np.int64,
+                              count=len(rows))
+    return _ros_pose_streams(list(codes), label_codes, vals, line_arr, spath, units)
+
+
+def _read_ros_pose_fast(spath: str, data: bytes, units: str) -> dict[str, PoseStream] | None:
+    """read_ros_pose_csv's fast path (see _read_ndi_track_fast in gbec.io.ndi): None, or an
+    InputError, for anything but a plain file; the same streams, bit for bit, on those it reads."""
+    head = head_rows(data, 1, spath, skip_comments=True)
+    if head is None:
+        return None
+    if [c.lower() for c in head.rows[0]] == ROS_COLUMNS:
+        start, line = head.end, head.lines[0] + 1
+    else:
+        start, line = head.starts[0], head.lines[0]
+    block = scan_block(data, start, line, "sfffffff", skip_comments=True)
+    if block is None or len(block) == 0:
+        return None
+    labels, codes = block.text(0)
+    vals, st = block.numbers(list(range(1, 8)))
+    if "" in labels or not plain(st) or not in_range(vals):
+        return None
+    return _ros_pose_streams(labels, codes, vals, block.lines, spath, units)
+
+
+def _ros_pose_streams(
+    labels: list[str], codes: np.ndarray, vals: np.ndarray, line_arr: np.ndarray, spath: str, units: str
+) -> dict[str, PoseStream]:
+    """The streams of a ROS-style pose CSV (both paths) from its labels (distinct, in order of
+    first appearance), each row's label code and the (N, 7) x..qw values."""
+    n = len(codes)
+    if np.array_equal(codes, np.arange(n) % len(labels)):  # every sample holds every label, in order
+        sample = np.arange(n, dtype=np.int64) // len(labels)
+    else:
+        sample = np.empty(n, dtype=np.int64)
+        seen: set[int] = set()
+        k = 0
+        for i, c in enumerate(codes.tolist()):
+            if c in seen:  # a sample ends where a label repeats
+                k += 1
+                seen = set()
+            seen.add(c)
+            sample[i] = k
     scale = UNIT_SCALE[units]
     out: dict[str, PoseStream] = {}
-    for lab, idx in by_label.items():
-        sel = np.asarray(idx, dtype=np.intp)
+    for c, lab in enumerate(labels):
+        sel = np.flatnonzero(codes == c)
         v = vals[sel]
         valid = ~np.all(v == 0.0, axis=1)
         T = np.full((len(sel), 4, 4), np.nan)
@@ -148,24 +204,46 @@ def read_pose_table(
 ) -> dict[str, PoseStream]:
     """Read a plain pose table with a header; see the module docstring."""
     spath = str(path)
-    text = read_text(path) if text is None else text
-    rows, lines = csv_rows(text, progress, skip_comments=True, path=spath)
-    if not rows:
-        raise InputError(spath, "the pose table holds no header and no poses")
-    layout = _table_layout(rows[0], spath, lines[0])
-    for k, comment in enumerate(split_lines(text)[: lines[0] - 1], start=1):  # a "# units: m" line before the header
+    if text is None:
+        data = read_data(path)
+        streams = fast_or_none(_read_pose_table_fast, spath, data, units)
+        if streams is not None:
+            if progress is not None:
+                progress(1.0)
+            return streams
+        text = decode_text(path, data)
+    return _read_pose_table_careful(spath, text, units, progress)
+
+
+def _table_units(layout: dict, header: list[str], text: str, line: int, units: str | None, path: str) -> str:
+    """The units of a pose table (both paths): from ``units``, else from the header's column
+    names or a ``# units: m`` comment line before it (``text`` holds the lines through the
+    header's, on ``line``); InputError where these contradict each other."""
+    for k, comment in enumerate(split_lines(text)[: line - 1], start=1):  # a "# units: m" line before the header
         m = _UNITS_COMMENT.match(comment.strip().lstrip("\ufeff"))
         if m:
             said = m.group(1).lower()
             if layout["units"] not in (None, said):
-                raise InputError(spath, f"the comment says units {said}, the header's columns x_{layout['units']}", k)
+                raise InputError(path, f"the comment says units {said}, the header's columns x_{layout['units']}", k)
             layout["units"] = said
     if units is None:
-        units = layout["units"] or "mm"
-    elif layout["units"] not in (None, units):
-        said = f"x_{layout['units']} columns" if any(_POS.match(h.strip().lower()) and "_" in h for h in rows[0]) \
+        return layout["units"] or "mm"
+    if layout["units"] not in (None, units):
+        said = f"x_{layout['units']} columns" if any(_POS.match(h.strip().lower()) and "_" in h for h in header) \
             else f"'# units: {layout['units']}' line"
-        raise InputError(spath, f"units={units!r} contradicts the header's {said}", lines[0])
+        raise InputError(path, f"units={units!r} contradicts the header's {said}", line)
+    return units
+
+
+def _read_pose_table_careful(
+    spath: str, text: str, units: str | None, progress: ProgressFn | None
+) -> dict[str, PoseStream]:
+    """read_pose_table's careful path: any text, every problem named by file and line."""
+    rows, lines = csv_rows(text, progress, skip_comments=True, path=spath)
+    if not rows:
+        raise InputError(spath, "the pose table holds no header and no poses")
+    layout = _table_layout(rows[0], spath, lines[0])
+    units = _table_units(layout, rows[0], text, lines[0], units, spath)
     ncol = len(rows[0])
     rows, lines = rows[1:], lines[1:]
     if not rows:
@@ -192,6 +270,60 @@ def read_pose_table(
     vals = np.full((n, len(layout["cols"])), np.nan)
     if np.any(valid):
         vals[valid] = numeric_columns(pose_cells[valid], layout["names"], line_arr[valid], spath)
+    return _pose_table_streams(layout, frame, time, valid, vals, line_arr, spath, units)
+
+
+def _read_pose_table_fast(spath: str, data: bytes, units: str | None) -> dict[str, PoseStream] | None:
+    """read_pose_table's fast path (see _read_ndi_track_fast in gbec.io.ndi): None, or an
+    InputError, for anything but a plain file; the same streams, bit for bit, on those it reads.
+    A row of a pose field that is ``nan`` (a missing pose as some write it) is left to the
+    careful path."""
+    head = head_rows(data, 1, spath, skip_comments=True)
+    if head is None:
+        return None
+    header, hline = head.rows[0], head.lines[0]
+    layout = _table_layout(header, spath, hline)
+    units = _table_units(layout, header, head.text, hline, units, spath)
+    kinds = ["-"] * len(header)
+    if layout["frame"] is not None:
+        kinds[layout["frame"]] = "i"
+    if layout["time"] is not None:
+        kinds[layout["time"]] = "f"
+    for c in layout["cols"]:
+        kinds[c] = "f"
+    block = scan_block(data, head.end, hline + 1, "".join(kinds), skip_comments=True)
+    if block is None or len(block) == 0:
+        return None
+    n = len(block)
+    frame = np.arange(n, dtype=np.int64)
+    if layout["frame"] is not None:
+        frame, st = block.number(layout["frame"])
+        if not plain(st):
+            return None
+    time = None
+    if layout["time"] is not None:
+        time, st = block.number(layout["time"])
+        if not plain(st) or not in_range(time):
+            return None
+    values, st = block.numbers(layout["cols"])
+    valid = np.all(st == 0, axis=1)
+    if not np.all(valid | np.all(st == 1, axis=1)):  # a row neither all numbers nor all empty
+        return None
+    vals = np.full(values.shape, np.nan)
+    vals[valid] = values[valid]
+    if not in_range(vals[valid]):
+        return None
+    return _pose_table_streams(layout, frame.copy(), None if time is None else time.copy(), valid, vals, block.lines,
+                               spath, units)
+
+
+def _pose_table_streams(
+    layout: dict, frame: np.ndarray, time: np.ndarray | None, valid: np.ndarray, vals: np.ndarray,
+    line_arr: np.ndarray, spath: str, units: str,
+) -> dict[str, PoseStream]:
+    """The stream of a pose table (both paths) from its columns: ``vals`` holds the pose columns
+    of the layout, NaN in the rows that are not ``valid``."""
+    n = len(frame)
     scale = UNIT_SCALE[units]
     T = np.full((n, 4, 4), np.nan)
     if np.any(valid):
