@@ -38,41 +38,53 @@ def synthetic_streams(n: int, rng: np.random.Generator, missing: float = 0.05):
     return out
 
 
-def timed(fn, repeat=3):
-    best = np.inf
+def timed_pair(fa, fb, repeat=5):
+    """Times of fa and fb, run in turn (a, b, a, b, ...) so that the load of a shared machine
+    weighs on both alike; the results of the last runs."""
+    ta, tb = [], []
     for _ in range(repeat):
         t0 = time.perf_counter()
-        r = fn()
-        best = min(best, time.perf_counter() - t0)
-    return best, r
+        ra = fa()
+        ta.append(time.perf_counter() - t0)
+        t0 = time.perf_counter()
+        rb = fb()
+        tb.append(time.perf_counter() - t0)
+    return np.array(ta), np.array(tb), ra, rb
 
 
-def bench_read(tmp: Path) -> None:
+def bench_read(tmp: Path, repeat: int = 5) -> None:
+    import pandas as pd  # a bench and test dependency only (requirements-dev.txt), not gbec's
+
     rng = np.random.default_rng(0)
     n = 100_000
     streams = synthetic_streams(n, rng)
-    print(f"== read speed: {n} frames x 2 tools, 5% missing (best of 3)")
-    print(f"{'format':<22}{'size MB':>9}{'read s':>9}{'frames/s':>12}{'MB/s':>8}")
+    print(f"== read speed: {n} frames x 2 tools, 5% missing; gbec.io.read_tracker beside pandas.read_csv "
+          f"(pandas {pd.__version__}) on the same file, run in turn, {repeat} runs each: best and median")
+    print(f"{'format':<22}{'size MB':>8}{'gbec s':>8}{'gbec MB/s':>11}{'(median)':>9}"
+          f"{'pandas MB/s':>13}{'(median)':>9}{'gbec/pandas':>13}")
     files = []
     p = tmp / "big_ndi.csv"
     gbec.io.write_ndi_track(p, streams)
     both = int(streams[0].valid.sum() + streams[1].valid.sum())
-    files.append(("ndi-track", p, both))
+    files.append(("ndi-track", p, both, {}))
     p = tmp / "big_ndi_old.csv"
     gbec.io.write_ndi_track(p, streams, old_layout=True)
-    files.append(("ndi-track (old)", p, both))
+    files.append(("ndi-track (old)", p, both, {}))
     p = tmp / "big_ros.csv"
     gbec.io.write_ros_pose_csv(p, streams)
-    files.append(("ros-pose", p, both))
+    files.append(("ros-pose", p, both, {"header": None}))  # no header line
     p = tmp / "big_table.csv"
     gbec.io.write_pose_table(p, streams[1])
-    files.append(("pose-table (1 tool)", p, int(streams[1].valid.sum())))
-    for label, path, expected in files:
-        t, res = timed(lambda: gbec.io.read_tracker(path))
+    files.append(("pose-table (1 tool)", p, int(streams[1].valid.sum()), {}))
+    for label, path, expected, pandas_args in files:
+        tg, tp, res, frame = timed_pair(lambda: gbec.io.read_tracker(path), lambda: pd.read_csv(path, **pandas_args),
+                                        repeat)
         size = os.path.getsize(path) / 1e6
         nval = sum(s.num_valid for s in res.values())
         assert nval == expected, (label, nval, expected)
-        print(f"{label:<22}{size:>9.1f}{t:>9.2f}{n / t:>12.0f}{size / t:>8.1f}")
+        assert len(frame) == len(res[next(iter(res))]) * (2 if label == "ros-pose" else 1), (label, len(frame))
+        print(f"{label:<22}{size:>8.1f}{tg.min():>8.2f}{size / tg.min():>11.1f}{size / np.median(tg):>9.1f}"
+              f"{size / tp.min():>13.1f}{size / np.median(tp):>9.1f}{tp.min() / tg.min():>13.2f}")
 
 
 def rot_deg(Ra, Rb):
