@@ -1,9 +1,13 @@
 // C++ timings of the GBEC core (not a test), on seeded data: median time per call of
 // register_points with 16 and 80 points, of calibrate (every method) on the TMS holder's 8
 // grooves with 52 points each, with the median time of each stage (fit features / pair /
-// register / refine / report), of the 3×3 decompositions, and of calibrate against the number
-// of points per groove. Built with the tests (target bench_core); run by bench/bench_core.py.
-// Output: one "key value" line per figure, microseconds.
+// register / refine / report) and the minimum of the total, of the 3×3 decompositions, and of
+// calibrate against the number of points per groove. Built with the tests (target bench_core);
+// run by bench/bench_core.py. Output: one "key value" line per figure, microseconds.
+//
+// The landmarks method is timed on the 16 landmarks alone (what bench_core.py times from Python)
+// and on a digitization that also holds the 8 grooves: calibrate reports every digitized groove
+// whatever the method (line fit, distances, σ), so there it does the grooves' work too.
 #include <gbec/gbec.hpp>
 
 #include <Eigen/SVD>
@@ -90,6 +94,7 @@ void time_calibrate(const std::string& key, const gbec::ToolModel& tool, const g
     report.push_back(st.report_us);
   }
   std::printf("%s %.3f\n", key.c_str(), median(total));
+  std::printf("%s.min %.3f\n", key.c_str(), *std::min_element(total.begin(), total.end()));
   if (breakdown) {
     std::printf("%s.fit_features %.3f\n", key.c_str(), median(fit));
     std::printf("%s.pair %.3f\n", key.c_str(), median(pair));
@@ -136,12 +141,15 @@ int main() {
   const gbec::ToolModel tool = tms_holder();
   const gbec::Digitization grooves_only = digitize(tool, T, 52, false, rng);
   const gbec::Digitization with_landmarks = digitize(tool, T, 52, true, rng);
+  gbec::Digitization landmarks_only;
+  landmarks_only.landmarks = with_landmarks.landmarks;
   gbec::CalibrationOptions opt;
   time_calibrate("calibrate_grooves_8x52", tool, grooves_only, opt, 5001, true);
   opt.method = gbec::CalibrationMethod::Combined;
   time_calibrate("calibrate_combined_8x52", tool, with_landmarks, opt, 5001, true);
   opt.method = gbec::CalibrationMethod::Landmarks;
-  time_calibrate("calibrate_landmarks_16", tool, with_landmarks, opt, 5001, true);
+  time_calibrate("calibrate_landmarks_16", tool, landmarks_only, opt, 5001, true);
+  time_calibrate("calibrate_landmarks_16_with_8x52_grooves", tool, with_landmarks, opt, 5001, true);
   opt.method = gbec::CalibrationMethod::Refine;
   time_calibrate("calibrate_refine_8x52", tool, grooves_only, opt, 301, true);
   opt = {};
