@@ -4,6 +4,7 @@ from __future__ import annotations
 
 from collections.abc import Mapping
 
+import numpy as np
 from numpy.typing import ArrayLike
 
 from gbec import _core
@@ -38,6 +39,15 @@ __all__ = [
 
 def _optional_float(value: float | None, what: str) -> float | None:
     return None if value is None else as_float(value, what)
+
+
+def _float_arrays(features: Mapping[str, ArrayLike], what: str) -> dict[str, np.ndarray]:
+    """``{str(name): as_float_array(points, what.format(name))}``; a float64 ndarray is passed on
+    as it is (as_float_array would return that same object) without formatting its message."""
+    out = {}
+    for k, v in features.items():
+        out[str(k)] = v if type(v) is np.ndarray and v.dtype == np.float64 else as_float_array(v, what.format(k))
+    return out
 
 
 def calibrate(
@@ -190,8 +200,8 @@ def calibrate(
         raise ValueError(f"unknown orientation {orientation!r}; choose one of: {', '.join(ORIENTATIONS)}")
     if loss not in LOSSES:
         raise ValueError(f"unknown loss {loss!r}; choose one of: {', '.join(LOSSES)}")
-    g = {str(k): as_float_array(v, f"groove '{k}' points") for k, v in as_mapping(grooves, "grooves").items()}
-    lm = {str(k): as_float_array(v, f"landmark '{k}'") for k, v in as_mapping(landmarks, "landmarks").items()}
+    g = _float_arrays(as_mapping(grooves, "grooves"), "groove '{}' points")
+    lm = _float_arrays(as_mapping(landmarks, "landmarks"), "landmark '{}'")
     spg = as_int(samples_per_groove, "samples_per_groove", 2, _core.MAX_SAMPLES_PER_GROOVE)
     iterations = as_int(max_iterations, "max_iterations", 1)
     init = None if initial_T_eff_marker is None else as_float_array(initial_T_eff_marker, "initial_T_eff_marker")
