@@ -8,8 +8,16 @@
    checks), the binding (_core.calibrate: numpy -> Eigen conversion, options, the result object)
    and the C++ stages (fit features / pair / register / refine / report, timed inside the
    extension by _core._calibrate_stage_times on the same data).
-3. The C++ figures of bench_core: each method with its stage breakdown, the 3x3 decompositions,
-   and calibrate (grooves, refine) against the number of points per groove (10 ... 10,000).
+3. The C++ figures of bench_core: each method with its stage breakdown and minimum, the 3x3
+   decompositions, and calibrate (grooves, refine) against the number of points per groove
+   (10 ... 10,000). The landmarks method is timed in C++ both on the landmarks alone (as from
+   Python) and with the 8 grooves digitized too: calibrate reports every digitized groove
+   whatever the method, so the second does the grooves' line fits and report as well.
+4. Before and after: these figures against bench/bench_core_baseline.txt (recorded before the
+   speed work on this machine), with the targets of issue 12.
+
+The machine is shared: figures are medians over many calls (C++: minimums too); expect 10-30 %
+run-to-run noise under load.
 
 Run: make build && .venv/bin/python bench/bench_core.py   (BUILD=<dir> if not build/)
 """
@@ -61,6 +69,14 @@ def numpy_calibrate(tool_grooves: dict, traces: dict, n: int = 10) -> np.ndarray
 
 def median_us(fn, number: int, repeat: int = 15) -> float:
     return float(np.median(timeit.repeat(fn, number=number, repeat=repeat)) / number * 1e6)
+
+
+def read_figures(path: Path) -> dict[str, float]:
+    """``key value`` lines (``#`` comments skipped)."""
+    if not path.exists():
+        return {}
+    lines = (line.split() for line in path.read_text().splitlines() if line.strip() and not line.startswith("#"))
+    return {k: float(v) for k, v in lines}
 
 
 def cpp_timings() -> dict[str, float]:
@@ -123,8 +139,10 @@ def main() -> int:
     print("\nFrom Python, where the time goes (8 grooves x 52 points, 16 landmarks; us):")
     print(f"{'method':<11}{'gbec.calibrate':>15}{'wrapper':>9}{'binding':>9}{'C++':>8}   "
           + "  ".join(f"{s:>12}" for s in STAGES))
+    py: dict[str, float] = {}
     for method, number in (("grooves", 300), ("combined", 300), ("landmarks", 300), ("refine", 20)):
         t_api, t_core, st = python_breakdown(tool, dig, method, number)
+        py[f"py.{method}"] = t_api
         print(f"{method:<11}{t_api:15.2f}{t_api - t_core:9.2f}{t_core - st['total']:9.2f}{st['total']:8.2f}   "
               + "  ".join(f"{st[s]:12.2f}" for s in STAGES))
     print("(wrapper = gbec.calibrate - _core.calibrate on the same converted arguments; binding = "
@@ -133,9 +151,10 @@ def main() -> int:
     if cpp:
         print("\nC++ (bench_core), median us, with the median of each stage:")
         keys = [k for k in cpp if "." not in k and (k.startswith("calibrate_"))]
-        print(f"{'case':<34}{'total':>10}   " + "  ".join(f"{s:>12}" for s in STAGES))
+        print(f"{'case':<42}{'total':>10}{'min':>10}   " + "  ".join(f"{s:>12}" for s in STAGES))
         for k in keys:
-            print(f"{k:<34}{cpp[k]:10.2f}   " + "  ".join(f"{cpp.get(k + '.' + s, float('nan')):12.2f}" for s in STAGES))
+            print(f"{k:<42}{cpp[k]:10.2f}{cpp.get(k + '.min', float('nan')):10.2f}   "
+                  + "  ".join(f"{cpp.get(k + '.' + s, float('nan')):12.2f}" for s in STAGES))
         if "jacobi_svd3_x1000" in cpp:
             print(f"3x3 decomposition of a scatter matrix: Eigen JacobiSVD {cpp['jacobi_svd3_x1000'] / 1000:.3f} us, "
                   f"symmetric Jacobi eigen {cpp['symmetric_eigen3_x1000'] / 1000:.3f} us")
@@ -148,6 +167,20 @@ def main() -> int:
                 continue
             stages = "  ".join(f"{cpp[f'size_refine_8x{n}.{s}']:.1f}" for s in STAGES)
             print(f"{n:>7}{g:12.2f}{g / (8 * n):10.4f}{r:12.2f}{r / (8 * n):10.4f}   {stages}")
+
+    before = read_figures(Path(__file__).with_name("bench_core_baseline.txt"))
+    if before:
+        now = {**cpp, **py}
+        print("\nBefore (bench_core_baseline.txt) and now, median us; targets of issue 12:")
+        print(f"{'case':<42}{'before':>10}{'now':>10}{'now/before':>12}{'target':>9}")
+        cases = [("calibrate_grooves_8x52", 20.0), ("py.grooves", 30.0), ("calibrate_combined_8x52", None),
+                 ("py.combined", None), ("calibrate_landmarks_16_with_8x52_grooves", None), ("py.landmarks", None),
+                 ("calibrate_refine_8x52", 1000.0), ("py.refine", 1000.0)]
+        for key, target in cases:
+            if key not in before or key not in now:
+                continue
+            met = "" if target is None else f"{'<=' if now[key] <= target else '> '}{target:g}"
+            print(f"{key:<42}{before[key]:10.2f}{now[key]:10.2f}{now[key] / before[key]:11.2f}x{met:>9}")
     return 0
 
 
