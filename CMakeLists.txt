@@ -45,6 +45,8 @@ include(GNUInstallDirs)
 ## Dependencies ##
 find_package(Eigen3 3.3 REQUIRED NO_MODULE)
 find_package(Ceres 2.0 REQUIRED)
+# std::thread (the all-pairs sums of AX = XB run on all cores).
+find_package(Threads REQUIRED)
 
 ## Build ##
 configure_file(cmake/version.hpp.in ${CMAKE_CURRENT_BINARY_DIR}/include/gbec/version.hpp @ONLY)
@@ -58,7 +60,7 @@ target_include_directories(gbec PUBLIC
   $<BUILD_INTERFACE:${CMAKE_CURRENT_SOURCE_DIR}/cpp/include>
   $<BUILD_INTERFACE:${CMAKE_CURRENT_BINARY_DIR}/include>
   $<INSTALL_INTERFACE:${CMAKE_INSTALL_INCLUDEDIR}>)
-target_link_libraries(gbec PUBLIC Eigen3::Eigen PRIVATE Ceres::ceres)
+target_link_libraries(gbec PUBLIC Eigen3::Eigen PRIVATE Ceres::ceres Threads::Threads)
 gbec_set_warnings(gbec)
 
 ## Python ##

@@ -295,6 +295,15 @@ Eigen::Isometry3d make_isometry(const Eigen::Matrix3d& R, const Eigen::Vector3d&
   return T;
 }
 
+// The solves of the normal equations, shared by the per-motion sums below and axxb_from_sums.
+Eigen::Isometry3d andreff1999_solve(const Eigen::Matrix<double, 12, 12>& N, const Eigen::Matrix<double, 12, 1>& r);
+Eigen::Isometry3d daniilidis1999_solve(const Eigen::Matrix<double, 8, 8>& N);
+
+Eigen::Matrix3d tsai1989_rotation(const Eigen::Matrix3d& N, const Eigen::Vector3d& r) {
+  const Eigen::Vector3d p = solve_normal<3>(N, r, "tsai1989 rotation");
+  return Eigen::Quaterniond(1.0, p.x(), p.y(), p.z()).normalized().toRotationMatrix();
+}
+
 // Tsai & Lenz 1989: with P = 2 sin(θ/2) n, skew(P_a + P_b) P' = P_b − P_a (eq. 12), then
 // q_X ∝ (1, P') (eq. 14), and the translation from eq. 15.
 Eigen::Isometry3d tsai1989(const MotionSource& motions) {
@@ -306,8 +315,7 @@ Eigen::Isometry3d tsai1989(const MotionSource& motions) {
     N.noalias() += s.squaredNorm() * Eigen::Matrix3d::Identity() - s * s.transpose();  // skew(s)ᵀ skew(s)
     r.noalias() += d.cross(s);                                                        // skew(s)ᵀ d
   });
-  const Eigen::Vector3d p = solve_normal<3>(N, r, "tsai1989 rotation");
-  const Eigen::Matrix3d R = Eigen::Quaterniond(1.0, p.x(), p.y(), p.z()).normalized().toRotationMatrix();
+  const Eigen::Matrix3d R = tsai1989_rotation(N, r);
   return make_isometry(R, translation_given_rotation(motions, R));
 }
 
@@ -318,6 +326,12 @@ Eigen::Isometry3d park1994(const MotionSource& motions) {
   motions([&](const Motion& m) { M.noalias() += m.beta * m.alpha.transpose(); });
   const Eigen::Matrix3d R = nearest_rotation(M.transpose());
   return make_isometry(R, translation_given_rotation(motions, R));
+}
+
+Eigen::Matrix3d horaud1995_rotation(const Eigen::Matrix4d& S) {
+  Eigen::SelfAdjointEigenSolver<Eigen::Matrix4d> eig(S);
+  const Eigen::Vector4d q = eig.eigenvectors().col(0);
+  return Eigen::Quaterniond(q[0], q[1], q[2], q[3]).normalized().toRotationMatrix();
 }
 
 // Horaud & Dornaika 1995: min Σ ‖q_a q − q q_b‖² = qᵀ [Σ (Q(q_a) − W(q_b))ᵀ (Q(q_a) − W(q_b))] q over
@@ -339,9 +353,7 @@ Eigen::Isometry3d horaud1995(const MotionSource& motions) {
     const Eigen::Matrix4d D = Q - W;
     S.noalias() += D.transpose() * D;
   });
-  Eigen::SelfAdjointEigenSolver<Eigen::Matrix4d> eig(S);
-  const Eigen::Vector4d q = eig.eigenvectors().col(0);
-  const Eigen::Matrix3d R = Eigen::Quaterniond(q[0], q[1], q[2], q[3]).normalized().toRotationMatrix();
+  const Eigen::Matrix3d R = horaud1995_rotation(S);
   return make_isometry(R, translation_given_rotation(motions, R));
 }
 
@@ -385,7 +397,11 @@ Eigen::Isometry3d andreff1999(const MotionSource& motions) {
   N.bottomRightCorner<3, 3>() = Ntt;
   Vec12 r;
   r << rr, rt;
-  const Vec12 x = solve_normal<12>(N, r, "andreff1999");
+  return andreff1999_solve(N, r);
+}
+
+Eigen::Isometry3d andreff1999_solve(const Eigen::Matrix<double, 12, 12>& N, const Eigen::Matrix<double, 12, 1>& r) {
+  const Eigen::Matrix<double, 12, 1> x = solve_normal<12>(N, r, "andreff1999");
   Eigen::Matrix3d Rraw;
   Rraw << x[0], x[1], x[2], x[3], x[4], x[5], x[6], x[7], x[8];
   return make_isometry(normalize_rotation(Rraw, "andreff1999"), x.segment<3>(9));
@@ -411,6 +427,11 @@ Eigen::Isometry3d daniilidis1999(const MotionSource& motions) {
     T.block<3, 3>(3, 5) = skew(a + b);
     N.noalias() += T.transpose() * T;
   });
+  return daniilidis1999_solve(N);
+}
+
+Eigen::Isometry3d daniilidis1999_solve(const Eigen::Matrix<double, 8, 8>& N) {
+  using Mat8 = Eigen::Matrix<double, 8, 8>;
   Eigen::SelfAdjointEigenSolver<Mat8> eig(N);
   const Eigen::Matrix<double, 8, 1> w1 = eig.eigenvectors().col(1), w2 = eig.eigenvectors().col(0);
   const Eigen::Vector4d u1 = w1.head<4>(), v1 = w1.tail<4>(), u2 = w2.head<4>(), v2 = w2.tail<4>();
@@ -446,10 +467,9 @@ Eigen::Isometry3d daniilidis1999(const MotionSource& motions) {
 
 }  // namespace
 
-namespace {
 // The motion of parts computed elsewhere (quaternion products instead of matrix conversions).
-Motion motion_of(const Eigen::Matrix3d& Ra, const Eigen::Vector3d& ta, Eigen::Quaterniond qa, const Eigen::Matrix3d& Rb,
-                 const Eigen::Vector3d& tb, Eigen::Quaterniond qb) {
+Motion motion_from_parts(const Eigen::Matrix3d& Ra, const Eigen::Vector3d& ta, Eigen::Quaterniond qa,
+                         const Eigen::Matrix3d& Rb, const Eigen::Vector3d& tb, Eigen::Quaterniond qb) {
   Motion m;
   m.Ra = Ra;
   m.ta = ta;
@@ -467,7 +487,6 @@ Motion motion_of(const Eigen::Matrix3d& Ra, const Eigen::Vector3d& ta, Eigen::Qu
   m.qb = qb;
   return m;
 }
-}  // namespace
 
 PairStream::PairStream(const Poses& A, const Poses& Bp, bool consecutive, double min_rotation_deg,
                        double max_rotation_deg)
@@ -520,7 +539,7 @@ void PairStream::visit_all(const MotionVisitor& visit) const {
     const Eigen::Vector3d ta = aj.R.transpose() * (ai.t - aj.t);
     const Eigen::Matrix3d Rb = bj.R * bi.R.transpose();
     const Eigen::Vector3d tb = bj.t - Rb * bi.t;
-    visit(motion_of(Ra, ta, aj.q.conjugate() * ai.q, Rb, tb, bj.q * bi.q.conjugate()));
+    visit(motion_from_parts(Ra, ta, aj.q.conjugate() * ai.q, Rb, tb, bj.q * bi.q.conjugate()));
   };
   if (consecutive_) {
     for (std::size_t i = 0; i + 1 < n; ++i) pair(i, i + 1);
@@ -550,6 +569,129 @@ Eigen::Isometry3d axxb_closed_form(AxxbMethod method, const MotionSource& motion
     case AxxbMethod::Horaud1995: return horaud1995(motions);
     case AxxbMethod::Andreff1999: return andreff1999(motions);
     case AxxbMethod::Daniilidis1999: return daniilidis1999(motions);
+  }
+  throw std::invalid_argument("unknown AX = XB method");
+}
+
+namespace {
+
+// Σ DᵀD and Σ Dᵀh over the motions for a design D(x) (Rows x Unknowns) and right side h(x) linear in a
+// motion's terms x, from their second moments G = Σ x xᵀ: Σ_kl G_kl D(e_k)ᵀ D(e_l).
+template <int Rows, int Unknowns, int Terms, typename Design>
+void normal_from_gram(const Eigen::Matrix<double, Terms, Terms>& G, const Design& design,
+                      Eigen::Matrix<double, Unknowns, Unknowns>& N, Eigen::Matrix<double, Unknowns, 1>& r) {
+  std::vector<Eigen::Matrix<double, Rows, Unknowns>> D(Terms);
+  std::vector<Eigen::Matrix<double, Rows, 1>> h(Terms);
+  for (int k = 0; k < Terms; ++k) {
+    D[static_cast<std::size_t>(k)].setZero();
+    h[static_cast<std::size_t>(k)].setZero();
+    design(Eigen::Matrix<double, Terms, 1>::Unit(k), D[static_cast<std::size_t>(k)], h[static_cast<std::size_t>(k)]);
+  }
+  N.setZero();
+  r.setZero();
+  for (int k = 0; k < Terms; ++k) {
+    const auto& Dk = D[static_cast<std::size_t>(k)];
+    if (Dk.isZero(0.0)) continue;
+    for (int l = 0; l < Terms; ++l) {
+      const double g = G(k, l);
+      if (g == 0.0) continue;
+      N.noalias() += g * Dk.transpose() * D[static_cast<std::size_t>(l)];
+      r.noalias() += g * Dk.transpose() * h[static_cast<std::size_t>(l)];
+    }
+  }
+}
+
+using MotionTerms = Eigen::Matrix<double, kMotionTerms, 1>;
+using QuaternionTerms = Eigen::Matrix<double, kQuaternionTerms, 1>;
+
+// Terms of AllPairSums::motion_gram: R_a(a, b) = x[3a + b], t_a = x[9..11], t_b = x[21..23], 1 = x[24].
+Eigen::Matrix3d Ra_of(const MotionTerms& x) { return Eigen::Map<const Eigen::Matrix<double, 3, 3, Eigen::RowMajor>>(x.data()); }
+
+// translation_given_rotation from the motion moments.
+Eigen::Vector3d translation_from_gram(const AllPairSums& s, const Eigen::Matrix3d& R) {
+  Eigen::Matrix3d N;
+  Eigen::Vector3d r;
+  normal_from_gram<3, 3, kMotionTerms>(s.motion_gram, [&](const MotionTerms& x, Eigen::Matrix3d& C, Eigen::Vector3d& h) {
+    C = Ra_of(x) - x[24] * Eigen::Matrix3d::Identity();
+    h = R * x.segment<3>(21) - x.segment<3>(9);
+  }, N, r);
+  return solve_normal<3>(N, r, "translation of X");
+}
+
+}  // namespace
+
+Eigen::Isometry3d axxb_from_sums(AxxbMethod method, const AllPairSums& s) {
+  switch (method) {
+    case AxxbMethod::Tsai1989: {
+      Eigen::Matrix3d N;
+      Eigen::Vector3d r;
+      normal_from_gram<3, 3, kQuaternionTerms>(s.quaternion_gram, [](const QuaternionTerms& y, Eigen::Matrix3d& D, Eigen::Vector3d& h) {
+        const Eigen::Vector3d pa = 2.0 * y.segment<3>(1), pb = 2.0 * y.segment<3>(8);
+        D = skew(pa + pb);
+        h = pb - pa;
+      }, N, r);
+      const Eigen::Matrix3d R = tsai1989_rotation(N, r);
+      return make_isometry(R, translation_from_gram(s, R));
+    }
+    case AxxbMethod::Park1994: {
+      const Eigen::Matrix3d R = nearest_rotation(s.park.transpose());
+      return make_isometry(R, translation_from_gram(s, R));
+    }
+    case AxxbMethod::Horaud1995: {
+      Eigen::Matrix4d S;
+      Eigen::Vector4d unused;
+      normal_from_gram<4, 4, kQuaternionTerms>(s.quaternion_gram, [](const QuaternionTerms& y, Eigen::Matrix4d& D, Eigen::Vector4d&) {
+        Eigen::Matrix4d Q, W;
+        Q << y[0], -y[1], -y[2], -y[3],  //
+            y[1], y[0], -y[3], y[2],     //
+            y[2], y[3], y[0], -y[1],     //
+            y[3], -y[2], y[1], y[0];
+        W << y[7], -y[8], -y[9], -y[10],  //
+            y[8], y[7], y[10], -y[9],     //
+            y[9], -y[10], y[7], y[8],     //
+            y[10], y[9], -y[8], y[7];
+        D = Q - W;
+      }, S, unused);
+      const Eigen::Matrix3d R = horaud1995_rotation(S);
+      return make_isometry(R, translation_from_gram(s, R));
+    }
+    case AxxbMethod::Andreff1999: {
+      // J = [I9 − R_a ⊗ R_b, 0; I3 ⊗ t_bᵀ, I3 − R_a], h = [0; t_a] (andreff1999): the part of JᵀJ that is
+      // linear in the moments, then −(K + Kᵀ) + KK for the quadratic R_a ⊗ R_b.
+      using Mat12 = Eigen::Matrix<double, 12, 12>;
+      using Vec12 = Eigen::Matrix<double, 12, 1>;
+      Mat12 N;
+      Vec12 r;
+      normal_from_gram<12, 12, kMotionTerms>(s.motion_gram, [](const MotionTerms& x, Mat12& J, Vec12& h) {
+        J.topLeftCorner<9, 9>() = x[24] * Eigen::Matrix<double, 9, 9>::Identity();
+        for (int i = 0; i < 3; ++i) J.block<1, 3>(9 + i, 3 * i) = x.segment<3>(21).transpose();
+        J.bottomRightCorner<3, 3>() = x[24] * Eigen::Matrix3d::Identity() - Ra_of(x);
+        h.tail<3>() = x.segment<3>(9);
+      }, N, r);
+      Eigen::Matrix<double, 9, 9> K;
+      for (int a = 0; a < 3; ++a)
+        for (int b = 0; b < 3; ++b)
+          for (int c = 0; c < 3; ++c)
+            for (int d = 0; d < 3; ++d) K(3 * a + c, 3 * b + d) = s.motion_gram(3 * a + b, 12 + 3 * c + d);
+      N.topLeftCorner<9, 9>() += s.andreff_kk - K - K.transpose();
+      return andreff1999_solve(N, r);
+    }
+    case AxxbMethod::Daniilidis1999: {
+      using Mat8 = Eigen::Matrix<double, 8, 8>;
+      Mat8 N;
+      Eigen::Matrix<double, 8, 1> unused;
+      normal_from_gram<6, 8, kQuaternionTerms>(s.quaternion_gram, [](const QuaternionTerms& y, Eigen::Matrix<double, 6, 8>& T,
+                                                                     Eigen::Matrix<double, 6, 1>&) {
+        const Eigen::Vector3d a = y.segment<3>(1), ap = y.segment<3>(4), b = y.segment<3>(8), bp = y.segment<3>(11);
+        T.block<3, 1>(0, 0) = a - b;
+        T.block<3, 3>(0, 1) = skew(a + b);
+        T.block<3, 1>(3, 0) = ap - bp;
+        T.block<3, 3>(3, 1) = skew(ap + bp);
+        T.block<3, 1>(3, 4) = a - b;
+        T.block<3, 3>(3, 5) = skew(a + b);
+      }, N, unused);
+      return daniilidis1999_solve(N);
+    }
   }
   throw std::invalid_argument("unknown AX = XB method");
 }

@@ -174,16 +174,26 @@ HandEyeResult solve_hand_eye(const std::vector<Eigen::Isometry3d>& T_base_eff,
   if (is_axxb(options.method)) {
     // A_i X B'_i = const with B' = T_marker_cam (marker in hand) or T_cam_marker (camera in hand).
     const detail::Poses& Bp = marker_in_hand ? T_marker_cam : T_cam_marker;
-    // The pairs are generated on the fly (O(N) memory also for all N(N−1)/2 of them).
-    const detail::PairStream stream(T_base_eff, Bp, options.pairs == PairSelection::Consecutive,
-                                    options.min_rotation_deg, options.max_rotation_deg);
-    result.pairs = stream.counts;
-    result.rotation_system = detail::rotation_system_of_scatter(stream.scatter, options.min_axis_spread_deg);
-    detail::require_determined(result.rotation_system, stream.counts, options.min_rotation_deg,
-                               options.max_rotation_deg, who, "end-effector frame");
-    detail::require_consistent_angles(stream.counts, options.max_angle_mismatch_deg, options.max_screw_mismatch_mm,
-                                      who, hint);
-    X = detail::axxb_closed_form(as_axxb(options.method), detail::MotionSource(std::cref(stream)));
+    const AxxbMethod method = as_axxb(options.method);
+    auto check = [&](const PairCounts& counts, const Eigen::Matrix3d& scatter) {
+      result.pairs = counts;
+      result.rotation_system = detail::rotation_system_of_scatter(scatter, options.min_axis_spread_deg);
+      detail::require_determined(result.rotation_system, counts, options.min_rotation_deg, options.max_rotation_deg,
+                                 who, "end-effector frame");
+      detail::require_consistent_angles(counts, options.max_angle_mismatch_deg, options.max_screw_mismatch_mm, who,
+                                        hint);
+    };
+    if (options.pairs == PairSelection::All) {
+      // All N(N−1)/2 pairs through their sums: O(N) memory, and O(N) time but for the rotation vectors.
+      const detail::AllPairSums sums =
+          detail::all_pair_sums(T_base_eff, Bp, method, options.min_rotation_deg, options.max_rotation_deg);
+      check(sums.counts, sums.scatter);
+      X = detail::axxb_from_sums(method, sums);
+    } else {
+      const detail::PairStream stream(T_base_eff, Bp, true, options.min_rotation_deg, options.max_rotation_deg);
+      check(stream.counts, stream.scatter);
+      X = detail::axxb_closed_form(method, detail::MotionSource(std::cref(stream)));
+    }
     detail::Poses P(n);
     for (std::size_t i = 0; i < n; ++i) P[i] = T_base_eff[i] * X * C[i];
     Z = detail::fit_left_side(P, D, options.refine.rotation_scale_mm);

@@ -68,6 +68,44 @@ class PairStream {
   double lo_, hi_;
 };
 
+/// The motion of parts computed elsewhere (rotation angles and vectors from the quaternions, put on
+/// the w >= 0 hemisphere).
+Motion motion_from_parts(const Eigen::Matrix3d& Ra, const Eigen::Vector3d& ta, Eigen::Quaterniond qa,
+                         const Eigen::Matrix3d& Rb, const Eigen::Vector3d& tb, Eigen::Quaterniond qb);
+
+/// Sizes of the motion terms of AllPairSums.
+inline constexpr int kMotionTerms = 25;
+inline constexpr int kQuaternionTerms = 14;
+
+/// What the closed forms need from the used motions of all pose pairs i < j (as PairStream forms
+/// them; see axxb_pairs.cpp for how they are summed in O(N)):
+///  - counts as PairStream's (mismatch statistics from the same sample) and the rotation scatter
+///    Σ α αᵀ (rad²);
+///  - park: Park & Martin's M = Σ β αᵀ (Park1994 only);
+///  - motion_gram: Σ x xᵀ of x = [R_a row-major, t_a (mm), R_b row-major, t_b (mm), 1] (all but
+///    Daniilidis1999);
+///  - quaternion_gram: Σ y yᵀ of y = [q_a (w, x, y, z), ½ ((0, t_a) q_a).vec, q_b, ½ ((0, t_b) q_b).vec],
+///    quaternions on the w >= 0 hemisphere (Tsai1989, Horaud1995, Daniilidis1999);
+///  - andreff_kk: Σ R_aᵀR_a ⊗ R_bᵀR_b (Andreff1999).
+/// Sums a method does not need are zero.
+struct AllPairSums {
+  PairCounts counts;
+  Eigen::Matrix3d scatter = Eigen::Matrix3d::Zero();
+  Eigen::Matrix3d park = Eigen::Matrix3d::Zero();
+  Eigen::Matrix<double, kMotionTerms, kMotionTerms> motion_gram = decltype(motion_gram)::Zero();
+  Eigen::Matrix<double, kQuaternionTerms, kQuaternionTerms> quaternion_gram = decltype(quaternion_gram)::Zero();
+  Eigen::Matrix<double, 9, 9> andreff_kk = Eigen::Matrix<double, 9, 9>::Zero();
+};
+
+/// The sums of `method` over the pairs of A and B' within the angle limits (degrees), O(N) memory;
+/// the rotation vectors pair by pair, vectorised and on all cores, everything else in O(N).
+AllPairSums all_pair_sums(const Poses& A, const Poses& B_inverse_side, AxxbMethod method, double min_rotation_deg,
+                          double max_rotation_deg);
+/// The same sums accumulated motion by motion (a reference for all_pair_sums; counts: total = used).
+AllPairSums direct_pair_sums(const std::vector<Motion>& motions, AxxbMethod method);
+/// The closed form of `method` from the sums: the same normal equations as axxb_closed_form.
+Eigen::Isometry3d axxb_from_sums(AxxbMethod method, const AllPairSums& sums);
+
 /// Filters motions by angle; fills counts (total, used, skipped) and the mismatch statistics.
 struct MotionSet {
   std::vector<Motion> motions;
