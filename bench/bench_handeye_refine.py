@@ -29,11 +29,11 @@ error under the bound (translation and rotation together, where a bound exists).
 spread) for translation and rotation, and the same by 1.4826 x the median |error_k / sigma_k|
 (insensitive to a few seeds with poor geometry).
 
-Then time and peak memory (resident set growth in a fresh process) of handeye for 50, 1000 and
-10000 poses: closed form with pairs "all" and "consecutive", and the ml refine.
+Then time and peak memory (in a fresh process per row) of handeye for 50, 1000 and 10000 poses:
+every closed form, the AX=XB ones with pairs "all" and "consecutive", and the ml refine.
 
 Run: make build && .venv/bin/python bench/bench_handeye_refine.py [--seeds 100] [--poses 30]
-     [--only-scenarios | --only-scaling]
+     [--only-scenarios | --only-scaling] [--scaling-sizes 50 1000 10000] [--scaling-repeats 3]
 """
 
 from __future__ import annotations
@@ -226,36 +226,47 @@ def run_scenario(name: str, p: dict, seeds: int, poses: int) -> None:
 
 
 SCALING_CHILD = r"""
-import json, resource, sys, time
+import json, math, resource, statistics, sys, time
 import numpy as np
 sys.path.insert(0, "bench")
 import gbec
 from bench_handeye_refine import scene, noisy, SCENARIOS
-n, pairs, refine = int(sys.argv[1]), sys.argv[2], sys.argv[3] == "1"
+n, method, pairs, refine, repeats = int(sys.argv[1]), sys.argv[2], sys.argv[3], sys.argv[4] == "1", int(sys.argv[5])
 rng = np.random.default_rng(5)
 X, Z, A, B = scene(rng, n)
 A, B = noisy(rng, X, Z, A, B, SCENARIOS["tracker"])
 before = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss
-t0 = time.perf_counter()
-r = gbec.handeye(A, B, pairs=pairs, refine=refine)
-dt = time.perf_counter() - t0
+times = []
+for _ in range(repeats):
+    t0 = time.perf_counter()
+    r = gbec.handeye(A, B, method=method, pairs=pairs, refine=refine, diagnose_residual_mm=math.inf)
+    times.append(time.perf_counter() - t0)
 after = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss
-print(json.dumps({"s": dt, "mb": (after - before) / 1024, "t_err": float(np.linalg.norm(r.T_eff_marker[:3, 3] - X[:3, 3]))}))
+print(json.dumps({"best": min(times), "median": statistics.median(times), "peak_mb": after / 1024,
+                  "growth_mb": (after - before) / 1024,
+                  "t_err": float(np.linalg.norm(r.T_eff_marker[:3, 3] - X[:3, 3]))}))
 """
 
 
-def run_scaling() -> None:
-    print("\n## time and peak memory of gbec.handeye (park1994, fresh process each; memory = RSS growth)")
-    print(f"{'poses':>6s} {'variant':28s} {'seconds':>9s} {'MB':>8s} {'t err mm':>9s}")
-    for n in (50, 1000, 10000):
-        for pairs, refine in (("all", False), ("consecutive", False), ("consecutive", True), ("all", True)):
+def run_scaling(sizes=(50, 1000, 10000), repeats: int = 3) -> None:
+    print("\n## time and peak memory of gbec.handeye vs the number of poses (tracker scenario; a fresh process per"
+          " row, the call repeated in it: best and median wall time of the repeats; peak = the process's maximum"
+          " resident set, growth = its rise during the calls; the machine's other load makes times noisy)")
+    print(f"{'poses':>6s} {'method':15s} {'pairs':12s} {'refine':7s} {'best s':>9s} {'median s':>9s} {'peak MB':>8s}"
+          f" {'growth MB':>9s} {'t err mm':>9s}")
+    variants = [(m, p, False) for m in AXXB for p in ("all", "consecutive")]
+    variants += [(m, "all", False) for m in AXZB]  # pairs does not apply to AX = ZB
+    variants += [("park1994", "all", True), ("park1994", "consecutive", True), ("shah2013", "all", True)]
+    for n in sizes:
+        for method, pairs, refine in variants:
             out = subprocess.run(
-                [sys.executable, "-c", SCALING_CHILD, str(n), pairs, "1" if refine else "0"],
+                [sys.executable, "-c", SCALING_CHILD, str(n), method, pairs, "1" if refine else "0", str(repeats)],
                 capture_output=True, text=True, check=True,
             )
             d = json.loads(out.stdout.strip().splitlines()[-1])
-            label = f"pairs={pairs}" + (" + ml refine" if refine else "")
-            print(f"{n:6d} {label:28s} {d['s']:9.3f} {d['mb']:8.1f} {d['t_err']:9.4f}")
+            shown_pairs = pairs if method in AXXB else "-"
+            print(f"{n:6d} {method:15s} {shown_pairs:12s} {'ml' if refine else '-':7s} {d['best']:9.3f} {d['median']:9.3f}"
+                  f" {d['peak_mb']:8.1f} {d['growth_mb']:9.1f} {d['t_err']:9.4f}", flush=True)
 
 
 def main() -> None:
@@ -265,12 +276,14 @@ def main() -> None:
     ap.add_argument("--scenario", action="append", choices=list(SCENARIOS))
     ap.add_argument("--only-scenarios", action="store_true")
     ap.add_argument("--only-scaling", action="store_true")
+    ap.add_argument("--scaling-sizes", type=int, nargs="+", default=[50, 1000, 10000])
+    ap.add_argument("--scaling-repeats", type=int, default=3)
     args = ap.parse_args()
     if not args.only_scaling:
         for name in args.scenario or SCENARIOS:
             run_scenario(name, SCENARIOS[name], args.seeds, args.poses)
     if not args.only_scenarios:
-        run_scaling()
+        run_scaling(tuple(args.scaling_sizes), args.scaling_repeats)
 
 
 if __name__ == "__main__":
