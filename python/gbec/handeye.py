@@ -169,9 +169,11 @@ def handeye(
         ``bench/bench_handeye_refine.py``): ``"all"`` was more accurate for every method in every
         scenario with independent pose errors (e.g. park1994 under tracker noise 0.18 vs 0.26 mm);
         ``"consecutive"`` was twice as accurate when the errors drift slowly along the recording
-        order, since each consecutive motion cancels the drift. All pairs take O(N) memory but
-        O(N^2) time (35 s at 10,000 poses; consecutive 0.06 s). The ``"ml"`` refinement works
-        on the poses, so ``pairs`` only chooses its start.
+        order, since each consecutive motion cancels the drift. All pairs take O(N) memory; their
+        normal equations are summed in O(N) from per-pose moments, except the rotation vectors
+        (log maps) of the motions, which every method's rotation system and ``"park1994"`` need
+        pair by pair (vectorised, on all cores; ``bench/bench_pairs.py`` has the times). The
+        ``"ml"`` refinement works on the poses, so ``pairs`` only chooses its start.
     refine : bool
         Refine both transforms jointly with Ceres on SE(3) x SE(3) from the closed form, on the
         per-pose residuals below (each pose used once: no pair selection), as ``refine_model``
