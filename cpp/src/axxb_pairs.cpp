@@ -19,6 +19,7 @@
 
 #include <Eigen/Eigenvalues>
 #include <algorithm>
+#include <array>
 #include <cmath>
 #include <exception>
 #include <limits>
@@ -31,38 +32,41 @@ namespace gbec::detail {
 
 namespace {
 
-using V = Eigen::Array4d;  // one group of four pairs (two SSE2 packets or one AVX packet)
-using Mask = Eigen::Array<bool, 4, 1>;
+// One group of four pairs (two SSE2 packets; eight spilled registers and ran slower).
 constexpr int kLanes = 4;
+using V = Eigen::Array<double, kLanes, 1>;
 
-// θ/sin(θ/2) = 2 atan2(s, w)/s of unit quaternions with |vector part| s and |scalar part| w: the
-// rotation vector is this times the vector part. atan2 for s, w >= 0 as Cephes' atan (max error
-// ~2e-16): the ratio r = min/max in [0, 1], reduced to (r − 1)/(r + 1) above 0.66, then
-// atan r = r + r z P(z)/Q(z), z = r², and the result written over one division by Q s. (Below
-// s = 1e-300, where rotation_parts takes the limit 2/w, the rotation vector is below 1e-299 either way.)
-inline V log_scale(const V& s, const V& w) {
+// θ/sin(θ/2) = 2 atan2(s, w)/s of unit quaternions with |vector part|² s2 and |scalar part| w: the
+// rotation vector is this times the vector part (→ 2/w as s → 0, as rotation_parts). Two half-angle
+// steps, atan2(s, w) = 4 atan(s / D), D = e + √(e² + s²), e = w + √(w² + s²), bring the argument into
+// [0, tan(π/8)], where Cephes' atan r + r z P(z)/Q(z), z = r², is good to ~2e-16; no branches,
+// selects or range reduction, and only s² is needed. √(w² + s²) = 1 + (w² + s² − 1)/2 to O(1e-32) for
+// the unit quaternions here (|q|² = 1 to a few 1e-16); P and Q by Estrin's scheme.
+EIGEN_ALWAYS_INLINE V log_scale(const V& s2, const V& w) {
   constexpr double P0 = -8.750608600031904122785E-1, P1 = -1.615753718733365076637E1,
                    P2 = -7.500855792314704667340E1, P3 = -1.228866684490136173410E2,
                    P4 = -6.485021904942025371773E1;
   constexpr double Q0 = 2.485846490142306297962E1, Q1 = 1.650270098316988542046E2,
                    Q2 = 4.328810604912902668951E2, Q3 = 4.853903996359136964868E2,
                    Q4 = 1.945506571482613964425E2;
-  constexpr double kPio4 = 7.85398163397448309616E-1, kPio2 = 1.57079632679489661923E0;
-  constexpr double kMoreBits = 6.123233995736765886130E-17;
-  const V num = s.min(w), den = s.max(w);
-  const Mask reduce = num > 0.66 * den, swap = s > w;
-  const V top = reduce.select(num - den, num);
-  const V bot = (den > 0.0).select(reduce.select(num + den, den), V::Ones());
-  const V r = top / bot;
-  const V z = r * r;
-  const V p = (((P0 * z + P1) * z + P2) * z + P3) * z + P4;
-  const V q = ((((z + Q0) * z + Q1) * z + Q2) * z + Q3) * z + Q4;
-  // atan2 = C + S atan(r): C = (π/4 if reduced), or π/2 − that when s > w (S = −1).
-  const V offset = reduce.select(V::Constant(kPio4 + 0.5 * kMoreBits), V::Zero());
-  const V C = swap.select((kPio2 + kMoreBits) - offset, offset);
-  const V S = swap.select(V::Constant(-1.0), V::Ones());
-  return 2.0 * (C * q + S * (r * (q + z * p))) / (q * s.max(1e-300));
+  const V e = w + (0.5 + 0.5 * (w * w + s2));
+  const V inv = (e + (e * e + s2).sqrt()).inverse();
+  const V z = s2 * inv * inv;
+  const V z2 = z * z;
+  const V p = z2 * (z2 * P0 + (P1 * z + P2)) + (P3 * z + P4);
+  const V q = z2 * (z2 * (z + Q0) + (Q1 * z + Q2)) + (Q3 * z + Q4);
+  return 8.0 * inv * (q + z * p) / q;
 }
+
+// The pair loop with every call in it inlined (GCC left Eigen's small accumulations as calls);
+// its cold exceptional path stays a call.
+#if defined(__GNUC__)
+#define GBEC_FLATTEN __attribute__((flatten))
+#define GBEC_NOINLINE __attribute__((noinline))
+#else
+#define GBEC_FLATTEN
+#define GBEC_NOINLINE
+#endif
 
 using MotionVec = Eigen::Matrix<double, kMotionTerms, 1>;
 using QuatVec = Eigen::Matrix<double, kQuaternionTerms, 1>;
@@ -289,7 +293,7 @@ class AllPairs {
   // A pair the vectorised test could not settle (near an angle limit, outside the limits, or with
   // hemispheres that disagree): classified from its exact angles as PairStream does, and the
   // factorised sums corrected for it. Returns whether it is used.
-  bool exceptional_pair(RowBlock& blk, std::size_t i, std::size_t j, double wa, double wb) const {
+  GBEC_NOINLINE bool exceptional_pair(RowBlock& blk, std::size_t i, std::size_t j, double wa, double wb) const {
     const Motion m = motion(i, j);
     const bool used = in_limits(m);
     if (!used) {
@@ -322,11 +326,13 @@ class AllPairs {
     return used;
   }
 
-  void pair_loop(RowBlock& blk) {
+  GBEC_FLATTEN void pair_loop(RowBlock& blk) {
     const PoseArrays& P = arrays_;
     const bool quats = uses_quaternions(method_);
     const bool park = method_ == AxxbMethod::Park1994;
-    constexpr double kBorder = 1e-12;
+    // A group of pairs needs no look lane by lane when every |w| is clear of both limits and
+    // the two sides' scalar parts have the same sign (w_a w_b > 0).
+    const double clear_hi = c_lo_ - kBorder, clear_lo = c_hi_ + kBorder;
     V acc_xx = V::Zero(), acc_xy = V::Zero(), acc_xz = V::Zero(), acc_yy = V::Zero(), acc_yz = V::Zero(),
       acc_zz = V::Zero();
     V m00 = V::Zero(), m01 = V::Zero(), m02 = V::Zero(), m10 = V::Zero(), m11 = V::Zero(), m12 = V::Zero(),
@@ -342,24 +348,28 @@ class AllPairs {
         const V wa = w1 * w2 + x1 * x2 + y1 * y2 + z1 * z2;
         const V wb = u1 * u2 + p1 * p2 + q1 * q2 + r1 * r2;
         const V aa = wa.abs(), ab = wb.abs();
-        // Angle θ < lo ⟺ |w| > cos(lo/2); θ > hi ⟺ |w| < cos(hi/2).
-        const Mask outside = (aa > c_lo_) || (ab > c_lo_) || (aa < c_hi_) || (ab < c_hi_);
-        const Mask border = ((aa - c_lo_).abs() < kBorder) || ((ab - c_lo_).abs() < kBorder) ||
-                            ((aa - c_hi_).abs() < kBorder) || ((ab - c_hi_).abs() < kBorder);
-        const Mask flip = (wa < 0.0) != (wb < 0.0);
-        Mask flagged = outside || border;
-        if (quats) flagged = flagged || flip;
         const std::size_t valid = std::min<std::size_t>(kLanes, n_ - j);
-        V mask = V::Zero();
-        for (std::size_t l = 0; l < valid; ++l) {
-          const Eigen::Index k = static_cast<Eigen::Index>(l);
-          mask[k] = !flagged[k] || exceptional_pair(blk, i, j + l, wa[k], wb[k]) ? 1.0 : 0.0;
+        V mask = V::Ones(), sign = V::Ones();
+        // Angle θ < lo ⟺ |w| > cos(lo/2); θ > hi ⟺ |w| < cos(hi/2).
+        if (valid < kLanes || aa.max(ab).maxCoeff() >= clear_hi || aa.min(ab).minCoeff() <= clear_lo ||
+            (wa * wb).minCoeff() <= 0.0) {
+          for (std::size_t l = 0; l < kLanes; ++l) {
+            const Eigen::Index k = static_cast<Eigen::Index>(l);
+            if (l >= valid) {
+              mask[k] = 0.0;
+              continue;
+            }
+            const bool flip = (wa[k] < 0.0) != (wb[k] < 0.0);
+            sign[k] = flip ? -1.0 : 1.0;
+            if (settled(aa[k], ab[k]) && !(quats && flip)) continue;
+            mask[k] = exceptional_pair(blk, i, j + l, wa[k], wb[k]) ? 1.0 : 0.0;
+          }
         }
         row_used += static_cast<long long>(mask.sum());
         // Rotation vectors: α = sign(w_a) (θ/sin(θ/2)) v_a.
         const V cx = y1 * z2 - z1 * y2, cy = z1 * x2 - x1 * z2, cz = x1 * y2 - y1 * x2;
         const V vx = w1 * x2 - w2 * x1 - cx, vy = w1 * y2 - w2 * y1 - cy, vz = w1 * z2 - w2 * z1 - cz;
-        const V ka = mask * log_scale((vx * vx + vy * vy + vz * vz).sqrt(), aa);
+        const V ka = mask * log_scale(vx * vx + vy * vy + vz * vz, aa);
         const V ax = ka * vx, ay = ka * vy, az = ka * vz;
         acc_xx += ax * ax;
         acc_xy += ax * ay;
@@ -370,8 +380,7 @@ class AllPairs {
         if (park) {
           const V dx = q1 * r2 - r1 * q2, dy = r1 * p2 - p1 * r2, dz = p1 * q2 - q1 * p2;
           const V bx = u2 * p1 - u1 * p2 - dx, by = u2 * q1 - u1 * q2 - dy, bz = u2 * r1 - u1 * r2 - dz;
-          const V sign = flip.select(V::Constant(-1.0), V::Ones());
-          const V kb = sign * log_scale((bx * bx + by * by + bz * bz).sqrt(), ab);
+          const V kb = sign * log_scale(bx * bx + by * by + bz * bz, ab);
           const V gx = kb * bx, gy = kb * by, gz = kb * bz;
           m00 += gx * ax;
           m01 += gx * ay;
@@ -390,42 +399,52 @@ class AllPairs {
     blk.park << m00.sum(), m01.sum(), m02.sum(), m10.sum(), m11.sum(), m12.sum(), m20.sum(), m21.sum(), m22.sum();
   }
 
-  // Whether pair (i, j) is used, as pair_loop decided (same arithmetic, then the exact angles).
+  // Whether |w| of both sides is clear of the angle limits (more than kBorder inside them), so
+  // that the pair is used without a look at its exact angles.
+  bool settled(double aa, double ab) const {
+    return aa < c_lo_ - kBorder && ab < c_lo_ - kBorder && aa > c_hi_ + kBorder && ab > c_hi_ + kBorder;
+  }
+
+  // Whether pair (i, j) is used, as pair_loop decided (the same arithmetic, then the exact angles).
   bool used_pair(std::size_t i, std::size_t j) const {
-    const double aa = std::abs(arrays_.aw[j] * arrays_.aw[i] + arrays_.ax[j] * arrays_.ax[i] +
-                               arrays_.ay[j] * arrays_.ay[i] + arrays_.az[j] * arrays_.az[i]);
-    const double ab = std::abs(arrays_.bw[j] * arrays_.bw[i] + arrays_.bx[j] * arrays_.bx[i] +
-                               arrays_.by[j] * arrays_.by[i] + arrays_.bz[j] * arrays_.bz[i]);
-    constexpr double kBorder = 1e-12;
-    const bool clear = !(aa > c_lo_ || ab > c_lo_ || aa < c_hi_ || ab < c_hi_) && std::abs(aa - c_lo_) >= kBorder &&
-                       std::abs(ab - c_lo_) >= kBorder && std::abs(aa - c_hi_) >= kBorder &&
-                       std::abs(ab - c_hi_) >= kBorder;
-    return clear || in_limits(motion(i, j));
+    const PoseArrays& P = arrays_;
+    const double aa = std::abs(P.aw[j] * P.aw[i] + P.ax[j] * P.ax[i] + P.ay[j] * P.ay[i] + P.az[j] * P.az[i]);
+    const double ab = std::abs(P.bw[j] * P.bw[i] + P.bx[j] * P.bx[i] + P.by[j] * P.by[i] + P.bz[j] * P.bz[i]);
+    return settled(aa, ab) || in_limits(motion(i, j));
   }
 
   // The mismatch medians and maxima over the used motions in PairStream's order (i, then j > i):
-  // all of them up to 2^20, else every stride-th (the same systematic sample as PairStream).
+  // all of them up to 2^20, else every stride-th (the same systematic sample as PairStream), each
+  // computed as PairStream's motion does.
   void mismatch_statistics(PairCounts& counts, std::size_t total) const {
     constexpr std::size_t kMedianSample = std::size_t{1} << 20;
-    const std::size_t stride = (total + kMedianSample - 1) / kMedianSample;
+    const long long s = static_cast<long long>((total + kMedianSample - 1) / kMedianSample);
     std::vector<long long> start(n_ + 1, 0);
     for (std::size_t i = 0; i < n_; ++i) start[i + 1] = start[i] + row_used_[i];
+    auto samples_below = [s](long long used_index) { return (used_index + s - 1) / s; };  // multiples of s below
+    std::vector<double> mismatch(static_cast<std::size_t>(samples_below(start[n_]))), screw(mismatch.size());
+    if (mismatch.empty()) return;
     const auto blocks = row_blocks(n_, n_ < 64 ? 1 : 16);
-    std::vector<std::vector<double>> mismatch(blocks.size()), screw(blocks.size());
     parallel_for(blocks.size(), [&](std::size_t b) {
       for (std::size_t i = blocks[b].first; i < blocks[b].second; ++i) {
-        const long long s = static_cast<long long>(stride);
-        long long k = start[i];  // used index of the next used pair of row i
+        std::size_t out = static_cast<std::size_t>(samples_below(start[i]));
         auto sample = [&](std::size_t j) {
-          const Motion m = motion(i, j);
-          mismatch[b].push_back(std::abs(m.angle_a - m.angle_b));
-          screw[b].push_back(std::abs(m.qa.vec().dot(m.ta) - m.qb.vec().dot(m.tb)));
+          Eigen::Quaterniond qa = qa_[j].conjugate() * qa_[i], qb = qb_[j] * qb_[i].conjugate();
+          if (qa.w() < 0.0) qa.coeffs() = -qa.coeffs();
+          if (qb.w() < 0.0) qb.coeffs() = -qb.coeffs();
+          const Eigen::Vector3d ta = A_[j].linear().transpose() * (A_[i].translation() - A_[j].translation());
+          const Eigen::Matrix3d Rb = B_[j].linear() * B_[i].linear().transpose();
+          const Eigen::Vector3d tb = B_[j].translation() - Rb * B_[i].translation();
+          const double angle_a = 2.0 * std::atan2(qa.vec().norm(), qa.w());
+          const double angle_b = 2.0 * std::atan2(qb.vec().norm(), qb.w());
+          mismatch[out] = std::abs(angle_a - angle_b);
+          screw[out] = std::abs(qa.vec().dot(ta) - qb.vec().dot(tb));
+          ++out;
         };
+        long long k = start[i];  // used index of the next used pair of row i
         if (row_used_[i] == static_cast<long long>(n_ - 1 - i)) {
-          // Every pair of the row is used: used index k is j = i + 1 + (k − start).
-          for (long long u = ((k + s - 1) / s) * s; u < start[i + 1]; u += s) {
-            sample(i + 1 + static_cast<std::size_t>(u - k));
-          }
+          // Every pair of the row is used: used index u is j = i + 1 + (u − start).
+          for (long long u = samples_below(k) * s; u < start[i + 1]; u += s) sample(i + 1 + static_cast<std::size_t>(u - k));
         } else {
           for (std::size_t j = i + 1; j < n_ && k < start[i + 1]; ++j) {
             if (!used_pair(i, j)) continue;
@@ -435,30 +454,26 @@ class AllPairs {
         }
       }
     });
-    std::vector<double> mm, ss;
-    for (std::size_t b = 0; b < blocks.size(); ++b) {
-      mm.insert(mm.end(), mismatch[b].begin(), mismatch[b].end());
-      ss.insert(ss.end(), screw[b].begin(), screw[b].end());
-    }
-    if (mm.empty()) return;
-    counts.angle_mismatch_max_deg = deg(*std::max_element(mm.begin(), mm.end()));
-    counts.angle_mismatch_median_deg = deg(median_in_place(mm));
-    counts.screw_mismatch_max_mm = *std::max_element(ss.begin(), ss.end());
-    counts.screw_mismatch_median_mm = median_in_place(ss);
+    counts.angle_mismatch_max_deg = deg(*std::max_element(mismatch.begin(), mismatch.end()));
+    counts.angle_mismatch_median_deg = deg(median_in_place(mismatch));
+    counts.screw_mismatch_max_mm = *std::max_element(screw.begin(), screw.end());
+    counts.screw_mismatch_median_mm = median_in_place(screw);
   }
 
-  // Σ_{i<j} F_j g_i g_iᵀ F_jᵀ by prefix sums over i, in blocks of j (fixed for a given n).
-  template <int Rows, int Cols, typename MakeF, typename MakeG>
-  Eigen::Matrix<double, Rows, Rows> ordered_gram(const MakeF& make_f, const MakeG& make_g) const {
-    using Gram = Eigen::Matrix<double, Cols, Cols>;
-    using Out = Eigen::Matrix<double, Rows, Rows>;
+  // Σ_{i<j} x xᵀ for x_ij = F_j g_i with F_j = blockdiag(FA_j, FB_j) (the two sides) and
+  // g_i = [gA_i; gB_i]: Σ_j F_j (Σ_{i<j} g_i g_iᵀ) F_jᵀ by prefix sums over i, in blocks of j (fixed
+  // for a given n), one product per block of the result.
+  template <int RA, int CA, int RB, int CB, typename MakeF, typename MakeG>
+  Eigen::Matrix<double, RA + RB, RA + RB> ordered_gram(const MakeF& make_f, const MakeG& make_g) const {
+    using Gram = Eigen::Matrix<double, CA + CB, CA + CB>;
+    using Out = Eigen::Matrix<double, RA + RB, RA + RB>;
     const std::size_t blocks = n_ < 256 ? 1 : 16;
     std::vector<std::size_t> edge(blocks + 1);
     for (std::size_t b = 0; b <= blocks; ++b) edge[b] = n_ * b / blocks;
     std::vector<Gram> block_sum(blocks, Gram::Zero());
     parallel_for(blocks, [&](std::size_t b) {
       for (std::size_t i = edge[b]; i < edge[b + 1]; ++i) {
-        const Eigen::Matrix<double, Cols, 1> g = make_g(i);
+        const Eigen::Matrix<double, CA + CB, 1> g = make_g(i);
         block_sum[b].noalias() += g * g.transpose();
       }
     });
@@ -466,64 +481,87 @@ class AllPairs {
     parallel_for(blocks, [&](std::size_t b) {
       Gram prefix = Gram::Zero();
       for (std::size_t c = 0; c < b; ++c) prefix += block_sum[c];
-      Eigen::Matrix<double, Rows, Cols> F, FP;
+      Eigen::Matrix<double, RA, CA> FA;
+      Eigen::Matrix<double, RB, CB> FB;
+      Eigen::Matrix<double, RA, RA> aa = Eigen::Matrix<double, RA, RA>::Zero();
+      Eigen::Matrix<double, RA, RB> ab = Eigen::Matrix<double, RA, RB>::Zero();
+      Eigen::Matrix<double, RB, RB> bb = Eigen::Matrix<double, RB, RB>::Zero();
       for (std::size_t j = edge[b]; j < edge[b + 1]; ++j) {
-        make_f(j, F);
-        FP.noalias() = F * prefix;
-        out[b].noalias() += FP * F.transpose();
-        const Eigen::Matrix<double, Cols, 1> g = make_g(j);
+        make_f(j, FA, FB);
+        const Eigen::Matrix<double, RA, CA> TA = FA.lazyProduct(prefix.template topLeftCorner<CA, CA>());
+        aa.noalias() += TA.lazyProduct(FA.transpose());
+        const Eigen::Matrix<double, RA, CB> TAB = FA.lazyProduct(prefix.template topRightCorner<CA, CB>());
+        ab.noalias() += TAB.lazyProduct(FB.transpose());
+        const Eigen::Matrix<double, RB, CB> TB = FB.lazyProduct(prefix.template bottomRightCorner<CB, CB>());
+        bb.noalias() += TB.lazyProduct(FB.transpose());
+        const Eigen::Matrix<double, CA + CB, 1> g = make_g(j);
         prefix.noalias() += g * g.transpose();
       }
+      out[b].template topLeftCorner<RA, RA>() = aa;
+      out[b].template topRightCorner<RA, RB>() = ab;
+      out[b].template bottomLeftCorner<RB, RA>() = ab.transpose();
+      out[b].template bottomRightCorner<RB, RB>() = bb;
     });
     Out sum = Out::Zero();
     for (const Out& o : out) sum += o;
     return sum;
   }
 
-  // x_ij = F_j g_i with g_i = [R_i row-major, t_i, (R'_iᵀ) row-major, −R'_iᵀ t'_i, 1]:
-  // R_a = R_jᵀ R_i, t_a = R_jᵀ t_i − R_jᵀ t_j, R_b = R'_j R'_iᵀ, t_b = R'_j (−R'_iᵀ t'_i) + t'_j.
+  // x_ij = F_j g_i with gA_i = [R_i row-major, t_i, 1], gB_i = [(R'_iᵀ) row-major, −R'_iᵀ t'_i, 1]:
+  // R_a = R_jᵀ R_i, t_a = R_jᵀ t_i − R_jᵀ t_j, 1 (side A: 13 rows), R_b = R'_j R'_iᵀ,
+  // t_b = R'_j (−R'_iᵀ t'_i) + t'_j (side B: 12 rows); reordered into motion_terms' order.
   Eigen::Matrix<double, kMotionTerms, kMotionTerms> motion_gram() const {
     auto make_g = [this](std::size_t i) {
-      MotionVec g;
+      Eigen::Matrix<double, 26, 1> g;
       const Eigen::Matrix3d& R = A_[i].linear();
       const Eigen::Matrix3d Rt = B_[i].linear().transpose();
       for (int a = 0; a < 3; ++a)
         for (int b = 0; b < 3; ++b) {
           g[3 * a + b] = R(a, b);
-          g[12 + 3 * a + b] = Rt(a, b);
+          g[13 + 3 * a + b] = Rt(a, b);
         }
       g.segment<3>(9) = A_[i].translation();
-      g.segment<3>(21) = -(Rt * B_[i].translation());
-      g[24] = 1.0;
+      g[12] = 1.0;
+      g.segment<3>(22) = -(Rt * B_[i].translation());
+      g[25] = 1.0;
       return g;
     };
-    auto make_f = [this](std::size_t j, Eigen::Matrix<double, kMotionTerms, kMotionTerms>& F) {
+    auto make_f = [this](std::size_t j, Eigen::Matrix<double, 13, 13>& FA, Eigen::Matrix<double, 12, 13>& FB) {
       const Eigen::Matrix3d& R = A_[j].linear();
       const Eigen::Matrix3d& Rp = B_[j].linear();
-      F.setZero();
+      FA.setZero();
+      FB.setZero();
       for (int a = 0; a < 3; ++a)
         for (int c = 0; c < 3; ++c) {
           for (int b = 0; b < 3; ++b) {
-            F(3 * a + b, 3 * c + b) = R(c, a);
-            F(12 + 3 * a + b, 12 + 3 * c + b) = Rp(a, c);
+            FA(3 * a + b, 3 * c + b) = R(c, a);
+            FB(3 * a + b, 3 * c + b) = Rp(a, c);
           }
-          F(9 + a, 9 + c) = R(c, a);
-          F(21 + a, 21 + c) = Rp(a, c);
+          FA(9 + a, 9 + c) = R(c, a);
+          FB(9 + a, 9 + c) = Rp(a, c);
         }
-      F.block<3, 1>(9, 24) = -(R.transpose() * A_[j].translation());
-      F.block<3, 1>(21, 24) = B_[j].translation();
-      F(24, 24) = 1.0;
+      FA.block<3, 1>(9, 12) = -(R.transpose() * A_[j].translation());
+      FA(12, 12) = 1.0;
+      FB.block<3, 1>(9, 12) = B_[j].translation();
     };
-    return ordered_gram<kMotionTerms, kMotionTerms>(make_f, make_g);
+    const Eigen::Matrix<double, 25, 25> G = ordered_gram<13, 13, 12, 13>(make_f, make_g);
+    // Side A rows 0..11 → terms 0..11, its 1 (row 12) → term 24, side B rows 13..24 → terms 12..23.
+    std::array<int, 25> term{};
+    for (int k = 0; k < 12; ++k) term[static_cast<std::size_t>(k)] = k;
+    term[12] = 24;
+    for (int k = 13; k < 25; ++k) term[static_cast<std::size_t>(k)] = k - 1;
+    Eigen::Matrix<double, kMotionTerms, kMotionTerms> out;
+    for (int a = 0; a < 25; ++a)
+      for (int b = 0; b < 25; ++b) out(term[static_cast<std::size_t>(a)], term[static_cast<std::size_t>(b)]) = G(a, b);
+    return out;
   }
 
-  // y_ij (before the hemisphere) = F_j g_i with g_i = [q_i, τ_i ⊗ q_i, c_i, υ_i ⊗ c_i], τ_i = (t_i, 1),
-  // c_i = conj(q'_i), υ_i = (1, −R'_iᵀ t'_i): q_a = L(conj q_j) q_i, t_a = [R_jᵀ, −R_jᵀ t_j] τ_i,
-  // q_b = L(q'_j) c_i, t_b = [t'_j, R'_j] υ_i, and (0, t) q = Σ_m t_m L(e_m) q.
+  // y_ij (before the hemisphere) = F_j g_i with gA_i = [q_i, τ_i ⊗ q_i], τ_i = (t_i, 1), and
+  // gB_i = [c_i, υ_i ⊗ c_i], c_i = conj(q'_i), υ_i = (1, −R'_iᵀ t'_i): q_a = L(conj q_j) q_i,
+  // t_a = [R_jᵀ, −R_jᵀ t_j] τ_i, q_b = L(q'_j) c_i, t_b = [t'_j, R'_j] υ_i, (0, t) q = Σ_m t_m L(e_m) q.
   Eigen::Matrix<double, kQuaternionTerms, kQuaternionTerms> quaternion_gram() const {
-    constexpr int kCols = 40;
     auto make_g = [this](std::size_t i) {
-      Eigen::Matrix<double, kCols, 1> g;
+      Eigen::Matrix<double, 40, 1> g;
       const Eigen::Quaterniond& q = qa_[i];
       const Eigen::Vector4d p(q.w(), q.x(), q.y(), q.z());
       const Eigen::Quaterniond& s = qs_[i];
@@ -537,8 +575,9 @@ class AllPairs {
       for (int m = 0; m < 4; ++m) g.segment<4>(24 + 4 * m) = ups[m] * c;
       return g;
     };
-    auto make_f = [this](std::size_t j, Eigen::Matrix<double, kQuaternionTerms, kCols>& F) {
-      F.setZero();
+    auto make_f = [this](std::size_t j, Eigen::Matrix<double, 7, 20>& FA, Eigen::Matrix<double, 7, 20>& FB) {
+      FA.setZero();
+      FB.setZero();
       const Eigen::Quaterniond& q = qa_[j];
       const Eigen::Matrix4d Lc = left_matrix(q.w(), -q.x(), -q.y(), -q.z());
       const Eigen::Quaterniond& s = qs_[j];
@@ -547,16 +586,16 @@ class AllPairs {
       Eigen::Matrix<double, 3, 4> T, U;
       T << Rt, -(Rt * A_[j].translation());
       U << B_[j].translation(), B_[j].linear();
-      F.block<4, 4>(0, 0) = Lc;
-      F.block<4, 4>(7, 20) = Lb;
+      FA.block<4, 4>(0, 0) = Lc;
+      FB.block<4, 4>(0, 0) = Lb;
       for (int m = 0; m < 4; ++m) {
         const Eigen::Matrix4d La = left_matrix(0.0, T(0, m), T(1, m), T(2, m)) * Lc;
         const Eigen::Matrix4d Lu = left_matrix(0.0, U(0, m), U(1, m), U(2, m)) * Lb;
-        F.block<3, 4>(4, 4 + 4 * m) = 0.5 * La.bottomRows<3>();
-        F.block<3, 4>(11, 24 + 4 * m) = 0.5 * Lu.bottomRows<3>();
+        FA.block<3, 4>(4, 4 + 4 * m) = 0.5 * La.bottomRows<3>();
+        FB.block<3, 4>(4, 4 + 4 * m) = 0.5 * Lu.bottomRows<3>();
       }
     };
-    return ordered_gram<kQuaternionTerms, kCols>(make_f, make_g);
+    return ordered_gram<7, 20, 7, 20>(make_f, make_g);
   }
 
   // Σ_{i<j} R_aᵀR_a ⊗ R_bᵀR_b = Σ_i Φ_iᵀ (Σ_{j>i} R_jR_jᵀ ⊗ R'_jᵀR'_j) Φ_i, Φ_i = R_i ⊗ R'_iᵀ.
@@ -598,6 +637,7 @@ class AllPairs {
     return median;
   }
 
+  static constexpr double kBorder = 1e-12;  // |w| this close to a limit: decided by the exact angles
   const Poses& A_;
   const Poses& B_;
   std::size_t n_;
