@@ -21,12 +21,21 @@
 #include <algorithm>
 #include <array>
 #include <cmath>
+#include <cstdlib>
 #include <exception>
 #include <limits>
 #include <thread>
 #include <utility>
 
 #include "handeye_detail.hpp"
+
+// x86-64 with GCC or Clang: the pair loop also as AVX2 + FMA code (four pairs per 256-bit vector),
+// chosen at run time when the CPU has them; the Eigen version (SSE2, or whatever the build targets)
+// otherwise. GCC vector extensions, so that no Eigen code is compiled for two instruction sets.
+#if defined(__x86_64__) && (defined(__GNUC__) || defined(__clang__)) && !defined(GBEC_NO_AVX2_KERNEL)
+#define GBEC_AVX2_KERNEL 1
+#include <immintrin.h>
+#endif
 
 namespace gbec::detail {
 
@@ -327,6 +336,12 @@ class AllPairs {
   }
 
   GBEC_FLATTEN void pair_loop(RowBlock& blk) {
+#if GBEC_AVX2_KERNEL
+    if (avx2_) {
+      pair_loop_avx2(blk);
+      return;
+    }
+#endif
     const PoseArrays& P = arrays_;
     const bool quats = uses_quaternions(method_);
     const bool park = method_ == AxxbMethod::Park1994;
@@ -398,6 +413,105 @@ class AllPairs {
     blk.scatter << acc_xx.sum(), acc_xy.sum(), acc_xz.sum(), acc_yy.sum(), acc_yz.sum(), acc_zz.sum();
     blk.park << m00.sum(), m01.sum(), m02.sum(), m10.sum(), m11.sum(), m12.sum(), m20.sum(), m21.sum(), m22.sum();
   }
+
+#if GBEC_AVX2_KERNEL
+  typedef double v4d __attribute__((vector_size(32)));
+
+  // log_scale on four pairs (see there).
+  __attribute__((target("avx2,fma"), always_inline)) static inline v4d log_scale_avx2(v4d s2, v4d w) {
+    constexpr double P0 = -8.750608600031904122785E-1, P1 = -1.615753718733365076637E1,
+                     P2 = -7.500855792314704667340E1, P3 = -1.228866684490136173410E2,
+                     P4 = -6.485021904942025371773E1;
+    constexpr double Q0 = 2.485846490142306297962E1, Q1 = 1.650270098316988542046E2,
+                     Q2 = 4.328810604912902668951E2, Q3 = 4.853903996359136964868E2,
+                     Q4 = 1.945506571482613964425E2;
+    const v4d e = w + (0.5 + 0.5 * (w * w + s2));
+    const v4d inv = 1.0 / (e + (v4d)_mm256_sqrt_pd((__m256d)(e * e + s2)));
+    const v4d z = s2 * inv * inv;
+    const v4d z2 = z * z;
+    const v4d p = z2 * (z2 * P0 + (P1 * z + P2)) + (P3 * z + P4);
+    const v4d q = z2 * (z2 * (z + Q0) + (Q1 * z + Q2)) + (Q3 * z + Q4);
+    return 8.0 * inv * (q + z * p) / q;
+  }
+
+  __attribute__((target("avx2,fma"), always_inline)) static inline v4d load(const std::vector<double>& v,
+                                                                            std::size_t j) {
+    return (v4d)_mm256_loadu_pd(v.data() + j);
+  }
+  __attribute__((target("avx2,fma"), always_inline)) static inline double sum(const v4d& v) {
+    return (v[0] + v[1]) + (v[2] + v[3]);
+  }
+
+  // pair_loop in AVX2 + FMA: the same decisions (the flagged lanes go through the same scalar code).
+  __attribute__((target("avx2,fma"))) void pair_loop_avx2(RowBlock& blk) {
+    const PoseArrays& P = arrays_;
+    const bool quats = uses_quaternions(method_);
+    const bool park = method_ == AxxbMethod::Park1994;
+    const __m256d clear_hi = _mm256_set1_pd(c_lo_ - kBorder), clear_lo = _mm256_set1_pd(c_hi_ + kBorder);
+    const __m256d zero = _mm256_setzero_pd(), sign_bit = _mm256_set1_pd(-0.0);
+    v4d sxx = {0, 0, 0, 0}, sxy = sxx, sxz = sxx, syy = sxx, syz = sxx, szz = sxx;
+    v4d m00 = sxx, m01 = sxx, m02 = sxx, m10 = sxx, m11 = sxx, m12 = sxx, m20 = sxx, m21 = sxx, m22 = sxx;
+    for (std::size_t i = blk.begin; i < blk.end; ++i) {
+      const double w2 = P.aw[i], x2 = P.ax[i], y2 = P.ay[i], z2 = P.az[i];
+      const double u2 = P.bw[i], p2 = P.bx[i], q2 = P.by[i], r2 = P.bz[i];
+      long long row_used = 0;
+      for (std::size_t j = i + 1; j < n_; j += 4) {
+        const v4d w1 = load(P.aw, j), x1 = load(P.ax, j), y1 = load(P.ay, j), z1 = load(P.az, j);
+        const v4d u1 = load(P.bw, j), p1 = load(P.bx, j), q1 = load(P.by, j), r1 = load(P.bz, j);
+        const v4d wa = w1 * w2 + x1 * x2 + y1 * y2 + z1 * z2;
+        const v4d wb = u1 * u2 + p1 * p2 + q1 * q2 + r1 * r2;
+        const v4d aa = (v4d)_mm256_andnot_pd(sign_bit, (__m256d)wa), ab = (v4d)_mm256_andnot_pd(sign_bit, (__m256d)wb);
+        const std::size_t valid = std::min<std::size_t>(4, n_ - j);
+        v4d mask = {1.0, 1.0, 1.0, 1.0}, sign = mask;
+        const __m256d ok = _mm256_and_pd(
+            _mm256_and_pd(_mm256_cmp_pd(_mm256_max_pd((__m256d)aa, (__m256d)ab), clear_hi, _CMP_LT_OQ),
+                          _mm256_cmp_pd(_mm256_min_pd((__m256d)aa, (__m256d)ab), clear_lo, _CMP_GT_OQ)),
+            _mm256_cmp_pd((__m256d)(wa * wb), zero, _CMP_GT_OQ));
+        if (valid < 4 || _mm256_movemask_pd(ok) != 0xF) {
+          for (std::size_t l = 0; l < 4; ++l) {
+            if (l >= valid) {
+              mask[l] = 0.0;
+              continue;
+            }
+            const bool flip = (wa[l] < 0.0) != (wb[l] < 0.0);
+            sign[l] = flip ? -1.0 : 1.0;
+            if (settled(aa[l], ab[l]) && !(quats && flip)) continue;
+            mask[l] = exceptional_pair(blk, i, j + l, wa[l], wb[l]) ? 1.0 : 0.0;
+          }
+        }
+        row_used += static_cast<long long>(mask[0] + mask[1] + mask[2] + mask[3]);
+        const v4d cx = y1 * z2 - z1 * y2, cy = z1 * x2 - x1 * z2, cz = x1 * y2 - y1 * x2;
+        const v4d vx = w1 * x2 - w2 * x1 - cx, vy = w1 * y2 - w2 * y1 - cy, vz = w1 * z2 - w2 * z1 - cz;
+        const v4d ka = mask * log_scale_avx2(vx * vx + vy * vy + vz * vz, aa);
+        const v4d ax = ka * vx, ay = ka * vy, az = ka * vz;
+        sxx += ax * ax;
+        sxy += ax * ay;
+        sxz += ax * az;
+        syy += ay * ay;
+        syz += ay * az;
+        szz += az * az;
+        if (park) {
+          const v4d dx = q1 * r2 - r1 * q2, dy = r1 * p2 - p1 * r2, dz = p1 * q2 - q1 * p2;
+          const v4d bx = u2 * p1 - u1 * p2 - dx, by = u2 * q1 - u1 * q2 - dy, bz = u2 * r1 - u1 * r2 - dz;
+          const v4d kb = sign * log_scale_avx2(bx * bx + by * by + bz * bz, ab);
+          const v4d gx = kb * bx, gy = kb * by, gz = kb * bz;
+          m00 += gx * ax;
+          m01 += gx * ay;
+          m02 += gx * az;
+          m10 += gy * ax;
+          m11 += gy * ay;
+          m12 += gy * az;
+          m20 += gz * ax;
+          m21 += gz * ay;
+          m22 += gz * az;
+        }
+      }
+      row_used_[i] = row_used;
+    }
+    blk.scatter << sum(sxx), sum(sxy), sum(sxz), sum(syy), sum(syz), sum(szz);
+    blk.park << sum(m00), sum(m01), sum(m02), sum(m10), sum(m11), sum(m12), sum(m20), sum(m21), sum(m22);
+  }
+#endif
 
   // Whether |w| of both sides is clear of the angle limits (more than kBorder inside them), so
   // that the pair is used without a look at its exact angles.
@@ -637,6 +751,11 @@ class AllPairs {
     return median;
   }
 
+#if GBEC_AVX2_KERNEL
+  // GBEC_DISABLE_AVX2 (set, any value) keeps the portable loop, so that its tests can run on AVX2 CPUs.
+  const bool avx2_ = __builtin_cpu_supports("avx2") && __builtin_cpu_supports("fma") &&
+                     std::getenv("GBEC_DISABLE_AVX2") == nullptr;
+#endif
   static constexpr double kBorder = 1e-12;  // |w| this close to a limit: decided by the exact angles
   const Poses& A_;
   const Poses& B_;

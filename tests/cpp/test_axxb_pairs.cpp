@@ -11,6 +11,7 @@
 
 #include <algorithm>
 #include <cmath>
+#include <cstdlib>
 #include <limits>
 #include <random>
 #include <string>
@@ -133,6 +134,29 @@ TEST(AllPairs, MatchDirectPerPairSumsOnNoisyData) {
   expect_same(scene(rng, 90, 60.0, 1e-3, 0.2), o, "90 poses");
   o.setup = HandEyeSetup::CameraInHand;
   expect_same(scene(rng, 40, 60.0, 1e-3, 0.2), o, "camera in hand");
+}
+
+TEST(AllPairs, ThePortableLoopMatchesToo) {
+  // On CPUs with AVX2 and FMA the pair loop runs as AVX2 code; GBEC_DISABLE_AVX2 selects the
+  // portable one that other CPUs run.
+#ifdef _WIN32
+  _putenv_s("GBEC_DISABLE_AVX2", "1");
+#else
+  setenv("GBEC_DISABLE_AVX2", "1", 1);
+#endif
+  std::mt19937 rng(106);
+  HandEyeOptions o;
+  o.min_rotation_deg = 10.0;
+  expect_same(scene(rng, 70, 60.0, 1e-3, 0.2), o, "portable loop, limits");
+  o.min_rotation_deg = 1.0;
+  o.max_rotation_deg = 179.9;
+  o.max_angle_mismatch_deg = 180.0;
+  expect_same(scene(rng, 70, 180.0, 2e-3, 0.5), o, "portable loop, all of SO(3)");
+#ifdef _WIN32
+  _putenv_s("GBEC_DISABLE_AVX2", "");
+#else
+  unsetenv("GBEC_DISABLE_AVX2");
+#endif
 }
 
 TEST(AllPairs, MatchWithPairsOutsideTheAngleLimits) {
