@@ -35,6 +35,15 @@ void validate_options(const CalibrationOptions& options, const std::string& who)
   }
   validate(options.robust_options, who);
   detail::validate(options.refinement, who);
+  if (options.report != ReportDetail::Full && options.report != ReportDetail::Transform) {
+    throw std::invalid_argument(who + ": invalid report detail (" + std::to_string(static_cast<int>(options.report)) +
+                                "); choose one of: " + detail::join_names(kReportDetails));
+  }
+  if (options.report == ReportDetail::Transform && options.method == CalibrationMethod::Refine) {
+    throw std::invalid_argument(who + ": report 'transform' is for the closed-form methods (grooves, landmarks, "
+                                "combined); the refinement computes its diagnostics as part of the solve, so "
+                                "use report 'full' with method 'refine'");
+  }
 }
 
 // The closed-form method that computes the result, or refine's start (combined, grooves or
@@ -88,28 +97,19 @@ GrooveSamples sample_groove(const Groove& cad, const LineFit& line, int n, bool 
   return s;
 }
 
-std::vector<GrooveSamples> sample_grooves(const Features& f, int n, const std::vector<bool>& reversed) {
-  std::vector<GrooveSamples> samples;
-  samples.reserve(f.grooves.size());
-  for (std::size_t g = 0; g < f.grooves.size(); ++g) {
-    samples.push_back(sample_groove(*f.grooves[g].cad, f.grooves[g].line, n, reversed[g]));
-  }
-  return samples;
-}
-
 struct PairSet {
   Eigen::Matrix3Xd marker;
   Eigen::Matrix3Xd eff;
 };
 
-// The landmarks and/or the groove samples of the closed-form method, as point pairs.
-PairSet pair_features(const Features& f, const std::vector<GrooveSamples>& grooves, CalibrationMethod closed) {
+// The landmarks and/or the groove samples of the closed-form method, as point pairs: the
+// samples of sample_groove, written straight into the pair matrices (no per-groove matrices).
+PairSet pair_features(const Features& f, int n, const std::vector<bool>& reversed, CalibrationMethod closed) {
   const bool use_landmarks = uses_landmarks(closed), use_grooves = uses_grooves(closed);
-  Eigen::Index n = 0;
-  if (use_landmarks) n += static_cast<Eigen::Index>(f.landmarks.size());
-  if (use_grooves)
-    for (const auto& g : grooves) n += g.measured.cols();
-  PairSet p{Eigen::Matrix3Xd(3, n), Eigen::Matrix3Xd(3, n)};
+  Eigen::Index total = 0;
+  if (use_landmarks) total += static_cast<Eigen::Index>(f.landmarks.size());
+  if (use_grooves) total += static_cast<Eigen::Index>(f.grooves.size()) * n;
+  PairSet p{Eigen::Matrix3Xd(3, total), Eigen::Matrix3Xd(3, total)};
   Eigen::Index c = 0;
   if (use_landmarks) {
     for (const LandmarkFeature& l : f.landmarks) {
@@ -119,10 +119,15 @@ PairSet pair_features(const Features& f, const std::vector<GrooveSamples>& groov
     }
   }
   if (use_grooves) {
-    for (const auto& g : grooves) {
-      p.marker.middleCols(c, g.measured.cols()) = g.measured;
-      p.eff.middleCols(c, g.model.cols()) = g.model;
-      c += g.measured.cols();
+    for (std::size_t g = 0; g < f.grooves.size(); ++g) {
+      const LineFit& line = f.grooves[g].line;
+      const Groove& cad = *f.grooves[g].cad;
+      for (int k = 0; k < n; ++k, ++c) {
+        const double s = static_cast<double>(k) / static_cast<double>(n - 1);
+        const double t = reversed[g] ? line.t_max_mm - s * line.extent_mm() : line.t_min_mm + s * line.extent_mm();
+        p.marker.col(c) = line.point_at(t);
+        p.eff.col(c) = cad.point_at(s);
+      }
     }
   }
   return p;
@@ -158,7 +163,7 @@ Registration register_features(const Features& f, const CalibrationOptions& opti
   const int n = options.samples_per_groove;
   auto solve = [&](const std::vector<bool>& flips) {
     Stopwatch pairing(times ? &times->pair_us : nullptr);
-    const PairSet pairs = pair_features(f, sample_grooves(f, n, flips), closed);
+    const PairSet pairs = pair_features(f, n, flips, closed);
     pairing.stop();
     if (pairs.marker.cols() < 3) {
       throw std::invalid_argument(who + ": only " + std::to_string(pairs.marker.cols()) +
@@ -274,6 +279,18 @@ Observability used_observability(const Features& f, const std::vector<GrooveMome
     for (const LandmarkFeature& l : f.landmarks) ss += (T * l.marker_mm - c).squaredNorm();
   }
   return detail::analyse_information(H, c, std::sqrt(ss / count), T, tolerance);
+}
+
+// ReportDetail::Transform: what the registration gives, exactly as report() sets it; the rest
+// of the result keeps its empty defaults.
+CalibrationResult transform_only(const CalibrationOptions& options, const Registration& reg) {
+  CalibrationResult result;
+  result.report = ReportDetail::Transform;
+  result.method = options.method;
+  result.T_eff_marker = reg.pairs.T_target_source;
+  result.fre_mm = reg.pairs.fre_mm;
+  result.num_pairs = static_cast<int>(reg.pairs.residuals_mm.size());
+  return result;
 }
 
 // Everything the result reports at its T_eff_marker: the robust σ and outlier flags of every
@@ -443,6 +460,18 @@ GrooveOrientation groove_orientation_from_string(const std::string& name) {
   return detail::from_name(kGrooveOrientations, name, "groove orientation");
 }
 
+std::string to_string(ReportDetail report) {
+  switch (report) {
+    case ReportDetail::Full: return "full";
+    case ReportDetail::Transform: return "transform";
+  }
+  return "unknown";
+}
+
+ReportDetail report_detail_from_string(const std::string& name) {
+  return detail::from_name(kReportDetails, name, "report detail");
+}
+
 CalibrationResult calibrate(const ToolModel& tool, const Digitization& digitization,
                             const CalibrationOptions& options) {
   return detail::calibrate_timed(tool, digitization, options, nullptr);
@@ -457,7 +486,9 @@ CalibrationResult detail::calibrate_timed(const ToolModel& tool, const Digitizat
   const bool refine = options.method == CalibrationMethod::Refine;
 
   // 1. Fit features: match the digitization to the tool, fit a line to each trace.
-  Features features = detail::fit_features(tool, digitization, options.robust || refine, options.robust_options, who);
+  const bool transform_only_report = options.report == ReportDetail::Transform;
+  Features features = detail::fit_features(tool, digitization, options.robust || refine, options.robust_options, who,
+                                           transform_only_report);
   const CalibrationMethod closed = closed_form_method(options.method, features, who);
   fitting.stop();
 
@@ -471,7 +502,8 @@ CalibrationResult detail::calibrate_timed(const ToolModel& tool, const Digitizat
   }
   Stopwatch reporting(times ? &times->report_us : nullptr);
   if (!refine) {
-    CalibrationResult result = report(features, options, closed, reg, nullptr);
+    CalibrationResult result =
+        transform_only_report ? transform_only(options, reg) : report(features, options, closed, reg, nullptr);
     reporting.stop();
     return result;
   }
@@ -488,7 +520,18 @@ CalibrationResult detail::calibrate_timed(const ToolModel& tool, const Digitizat
   return result;
 }
 
+namespace {
+// A transform-only result has no diagnostics: say so rather than "no covariance".
+void require_full_report(const CalibrationResult& r, const std::string& who) {
+  if (r.report != ReportDetail::Full) {
+    throw GbecError(who + ": this result was calibrated with report 'transform', which computes only "
+                    "T_eff_marker, method, fre_mm and num_pairs; calibrate with report 'full' for " + who);
+  }
+}
+}  // namespace
+
 Eigen::Vector3d CalibrationResult::std_rotation_deg() const {
+  require_full_report(*this, "std_rotation_deg");
   if (!covariance) {
     throw GbecError("std_rotation_deg: method '" + to_string(method) +
                     "' has no covariance; use method 'refine' (or 'landmarks')");
@@ -497,6 +540,7 @@ Eigen::Vector3d CalibrationResult::std_rotation_deg() const {
 }
 
 Eigen::Vector3d CalibrationResult::std_translation_mm() const {
+  require_full_report(*this, "std_translation_mm");
   if (!covariance) {
     throw GbecError("std_translation_mm: method '" + to_string(method) +
                     "' has no covariance; use method 'refine' (or 'landmarks')");
@@ -506,6 +550,7 @@ Eigen::Vector3d CalibrationResult::std_translation_mm() const {
 
 double CalibrationResult::predicted_tre_mm(const Eigen::Vector3d& point_eff) const {
   detail::require_finite(point_eff, "predicted_tre: point");
+  require_full_report(*this, "predicted_tre");
   if (!covariance) {
     throw GbecError("predicted_tre: method '" + to_string(method) +
                     "' has no covariance (its sampled pairs are not independent measurements); use "
@@ -515,6 +560,7 @@ double CalibrationResult::predicted_tre_mm(const Eigen::Vector3d& point_eff) con
 }
 
 double CalibrationResult::fitzpatrick1998_tre_mm(const Eigen::Vector3d& point_eff) const {
+  require_full_report(*this, "fitzpatrick1998_tre");
   if (method != CalibrationMethod::Landmarks) {
     throw GbecError("fitzpatrick1998_tre: the Fitzpatrick-West-Maurer formula is for paired points; method '" +
                     to_string(method) + "' is not 'landmarks' (use predicted_tre)");

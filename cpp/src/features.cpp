@@ -6,11 +6,12 @@
 #include <stdexcept>
 
 #include "checks.hpp"
+#include "line_fit_detail.hpp"
 
 namespace gbec::detail {
 
 Features fit_features(const ToolModel& tool, const Digitization& digitization, bool robust_lines,
-                      const RobustOptions& robust, const std::string& who) {
+                      const RobustOptions& robust, const std::string& who, bool extent_only) {
   // Reject names the tool lacks, then walk the tool's own order so reports follow the tool file.
   for (const auto& entry : digitization.landmarks) {
     if (tool.find_landmark(entry.first) == nullptr) {
@@ -41,7 +42,8 @@ Features fit_features(const ToolModel& tool, const Digitization& digitization, b
     g.cad = &cad;
     g.points_marker = &it->second;
     try {
-      g.line = robust_lines ? fit_line_robust(it->second, robust) : fit_line(it->second);
+      g.line = robust_lines ? fit_line_robust(it->second, robust)
+                            : (extent_only ? fit_line_extent(it->second) : fit_line(it->second));
     } catch (const DegenerateGeometryError& e) {
       throw DegenerateGeometryError(who + ": groove '" + cad.name + "': " + e.what());
     } catch (const std::invalid_argument& e) {

@@ -36,9 +36,11 @@ struct Features {
 
 /// Rejects names the tool lacks (the message lists the tool's names) and non-finite landmarks,
 /// then fits each trace: fit_line_robust with `robust` when `robust_lines`, else fit_line.
-/// Messages start with `who`; a line-fit error names the groove.
+/// `extent_only` (calibrate with ReportDetail::Transform, plain lines only): fit with
+/// fit_line_extent, which gives the same centroid, direction and extent without the per-point
+/// diagnostics. Messages start with `who`; a line-fit error names the groove.
 /// @throws std::invalid_argument, DegenerateGeometryError (a trace's points coincide).
 Features fit_features(const ToolModel& tool, const Digitization& digitization, bool robust_lines,
-                      const RobustOptions& robust, const std::string& who);
+                      const RobustOptions& robust, const std::string& who, bool extent_only = false);
 
 }  // namespace gbec::detail

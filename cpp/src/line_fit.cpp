@@ -8,24 +8,22 @@
 #include <vector>
 
 #include "checks.hpp"
+#include "line_fit_detail.hpp"
 #include "eigen3.hpp"
 #include "perpendicular.hpp"
 #include "robust_detail.hpp"
 
 namespace gbec {
+namespace {
 
-LineFit fit_line(const Eigen::Matrix3Xd& points, const Eigen::VectorXd& weights) {
+// What fit_line and fit_line_extent share, the same arithmetic for both (so that their
+// centroid, direction and extent agree bit for bit): the weighted centroid, the scatter of the
+// centred points in one pass, its eigen-decomposition, the coincidence check and the unoriented
+// direction. Sets fit.centroid, fit.direction, fit.singular_values_mm.
+// A template over the weights' type so that fit_line's (a VectorXd) compile to the code they did.
+template <typename Weights>
+void fit_line_core(const Eigen::Matrix3Xd& points, const Eigen::MatrixBase<Weights>& w, LineFit& fit) {
   const Eigen::Index n = points.cols();
-  if (n < 2) {
-    std::ostringstream os;
-    os << "fit_line: needs at least 2 points, got " << n;
-    throw std::invalid_argument(os.str());
-  }
-  detail::require_finite(points, "fit_line: points");
-
-  LineFit fit;
-  fit.weights = detail::checked_weights(weights, n, "fit_line");
-  const Eigen::VectorXd& w = fit.weights;
   fit.centroid = points * w / w.sum();
   // Weighted scatter of the centred points, upper triangle, in one pass.
   Eigen::Matrix3d scatter = Eigen::Matrix3d::Zero();
@@ -52,6 +50,22 @@ LineFit fit_line(const Eigen::Matrix3Xd& points, const Eigen::VectorXd& weights)
         " points coincide, so they define no line; trace the groove over its length");
   }
   fit.direction = eig.vectors.col(0).normalized();
+}
+
+}  // namespace
+
+LineFit fit_line(const Eigen::Matrix3Xd& points, const Eigen::VectorXd& weights) {
+  const Eigen::Index n = points.cols();
+  if (n < 2) {
+    std::ostringstream os;
+    os << "fit_line: needs at least 2 points, got " << n;
+    throw std::invalid_argument(os.str());
+  }
+  detail::require_finite(points, "fit_line: points");
+
+  LineFit fit;
+  fit.weights = detail::checked_weights(weights, n, "fit_line");
+  fit_line_core(points, fit.weights, fit);
 
   // One pass: the along-line coordinates, their covariance with the point index (for the
   // orientation), the perpendicular offsets' lengths and their components in a basis ⊥ the line
@@ -146,6 +160,44 @@ LineFit fit_line_robust(const Eigen::Matrix3Xd& points, const RobustOptions& opt
       lo = std::min(lo, fit.projections_mm[i]);
       hi = std::max(hi, fit.projections_mm[i]);
     }
+    fit.t_min_mm = lo;
+    fit.t_max_mm = hi;
+  }
+  return fit;
+}
+
+LineFit detail::fit_line_extent(const Eigen::Matrix3Xd& points) {
+  const Eigen::Index n = points.cols();
+  if (n < 2) {
+    std::ostringstream os;
+    os << "fit_line: needs at least 2 points, got " << n;
+    throw std::invalid_argument(os.str());
+  }
+  detail::require_finite(points, "fit_line: points");
+  // Unit weights from a buffer kept per thread: the same centroid product as fit_line's, without
+  // allocating a vector of ones per groove.
+  thread_local Eigen::VectorXd ones;
+  if (ones.size() < n) ones = Eigen::VectorXd::Ones(n);
+  LineFit fit;
+  fit_line_core(points, ones.head(n), fit);
+  // One pass: the along-line coordinates' extremes and their covariance with the point index
+  // (the orientation, as in fit_line).
+  const double mean_index = 0.5 * static_cast<double>(n - 1);
+  double order_cov = 0.0;
+  double lo = std::numeric_limits<double>::infinity(), hi = -lo;
+  for (Eigen::Index i = 0; i < n; ++i) {
+    const Eigen::Vector3d centred = points.col(i) - fit.centroid;
+    const double t = fit.direction.dot(centred);
+    order_cov += (static_cast<double>(i) - mean_index) * t;
+    lo = std::min(lo, t);
+    hi = std::max(hi, t);
+  }
+  // Negation is exact: the flipped extremes are fit_line's min/max of the negated coordinates.
+  if (order_cov < 0.0) {
+    fit.direction = -fit.direction;
+    fit.t_min_mm = -hi;
+    fit.t_max_mm = -lo;
+  } else {
     fit.t_min_mm = lo;
     fit.t_max_mm = hi;
   }

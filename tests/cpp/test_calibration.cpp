@@ -155,3 +155,114 @@ TEST(Calibration, OneGrooveAloneIsDegenerate) {
   d.grooves["G1"] = Eigen::Vector3d(1, 2, 3).replicate(1, 5);
   EXPECT_THROW(gbec::calibrate(tool, d), gbec::DegenerateGeometryError);
 }
+
+namespace {
+
+// A random attachment: 3–8 grooves 20–80 mm long and 4–6 landmarks, within ±60 mm.
+gbec::ToolModel random_tool(std::mt19937& rng) {
+  std::uniform_real_distribution<double> coord(-60.0, 60.0), length(20.0, 80.0);
+  std::uniform_int_distribution<int> grooves(3, 8), landmarks(4, 6);
+  std::vector<gbec::Groove> g;
+  const int ng = grooves(rng);
+  for (int i = 0; i < ng; ++i) {
+    const Eigen::Vector3d start(coord(rng), coord(rng), coord(rng));
+    const Eigen::Vector3d dir = gbec::test::random_rotation(rng).col(0);
+    g.push_back({"G" + std::to_string(i + 1), start, start + length(rng) * dir});
+  }
+  std::vector<gbec::Landmark> l;
+  const int nl = landmarks(rng);
+  for (int i = 0; i < nl; ++i) l.push_back({"L" + std::to_string(i + 1), Eigen::Vector3d(coord(rng), coord(rng), coord(rng))});
+  return gbec::ToolModel(std::move(l), std::move(g), "random");
+}
+
+void expect_bit_identical(const gbec::CalibrationResult& full, const gbec::CalibrationResult& lean,
+                          const std::string& what) {
+  EXPECT_EQ(full.report, gbec::ReportDetail::Full) << what;
+  EXPECT_EQ(lean.report, gbec::ReportDetail::Transform) << what;
+  // Exact equality on purpose: the transform-only path must not change a bit of the result.
+  EXPECT_TRUE((full.T_eff_marker.matrix().array() == lean.T_eff_marker.matrix().array()).all()) << what;
+  EXPECT_EQ(full.fre_mm, lean.fre_mm) << what;
+  EXPECT_EQ(full.num_pairs, lean.num_pairs) << what;
+  EXPECT_EQ(full.method, lean.method) << what;
+  EXPECT_NEAR(lean.T_eff_marker.linear().determinant(), 1.0, 1e-12) << what;
+  EXPECT_LT((lean.T_eff_marker.linear().transpose() * lean.T_eff_marker.linear() - Eigen::Matrix3d::Identity())
+                .cwiseAbs()
+                .maxCoeff(),
+            1e-12)
+      << what;
+}
+
+}  // namespace
+
+TEST(Calibration, TransformReportEqualsFullBitForBit) {
+  std::mt19937 rng(31);
+  std::uniform_int_distribution<int> points(3, 80), samples(2, 25);
+  for (int trial = 0; trial < 40; ++trial) {
+    const auto tool = random_tool(rng);
+    const Eigen::Isometry3d T = gbec::test::random_transform(rng, 200.0);
+    auto d = digitize(tool, T, points(rng), trial % 4 == 0 ? 0.0 : 0.3, rng, 0.2);
+    if (trial % 3 == 1) d.grooves["G2"] = d.grooves["G2"].rowwise().reverse().eval();  // traced end → start
+    for (auto method : {CalibrationMethod::Grooves, CalibrationMethod::Landmarks, CalibrationMethod::Combined}) {
+      for (auto orientation : gbec::kGrooveOrientations) {
+        for (bool robust : {false, true}) {
+          CalibrationOptions opt;
+          opt.method = method;
+          opt.orientation = orientation;
+          opt.robust = robust;
+          opt.samples_per_groove = samples(rng);
+          const auto full = gbec::calibrate(tool, d, opt);
+          opt.report = gbec::ReportDetail::Transform;
+          const auto lean = gbec::calibrate(tool, d, opt);
+          const std::string what = "trial " + std::to_string(trial) + " " + gbec::to_string(method) + " " +
+                                   gbec::to_string(orientation) + (robust ? " robust" : "");
+          expect_bit_identical(full, lean, what);
+          // Nothing else is computed.
+          EXPECT_TRUE(lean.grooves.empty() && lean.landmarks.empty()) << what;
+          EXPECT_FALSE(lean.fle_before_mm || lean.fle_after_mm || lean.covariance || lean.refinement) << what;
+          EXPECT_EQ(lean.sigma_mm, 0.0) << what;
+        }
+      }
+    }
+  }
+}
+
+TEST(Calibration, TransformReportOnTheTmsHolderMatchesFullAndRefusesDiagnostics) {
+  const auto tool = gbec::test::tms_holder();
+  std::mt19937 rng(32);
+  const Eigen::Isometry3d T = gbec::test::random_transform(rng, 200.0);
+  const auto d = digitize(tool, T, 52, 0.25, rng, 0.2);
+  CalibrationOptions opt;
+  opt.method = CalibrationMethod::Landmarks;
+  const auto full = gbec::calibrate(tool, d, opt);
+  opt.report = gbec::ReportDetail::Transform;
+  const auto lean = gbec::calibrate(tool, d, opt);
+  expect_bit_identical(full, lean, "landmarks");
+  ASSERT_TRUE(full.covariance.has_value());
+  EXPECT_NO_THROW(full.std_rotation_deg());
+  EXPECT_THROW(lean.std_rotation_deg(), gbec::GbecError);
+  EXPECT_THROW(lean.std_translation_mm(), gbec::GbecError);
+  EXPECT_THROW(lean.predicted_tre_mm(Eigen::Vector3d::Zero()), gbec::GbecError);
+  EXPECT_THROW(lean.fitzpatrick1998_tre_mm(Eigen::Vector3d::Zero()), gbec::GbecError);
+}
+
+TEST(Calibration, TransformReportRefusesRefineAndInvalidValues) {
+  const auto tool = gbec::test::tms_holder();
+  std::mt19937 rng(33);
+  const auto d = digitize(tool, gbec::test::random_transform(rng, 200.0), 20, 0.1, rng);
+  CalibrationOptions opt;
+  opt.method = CalibrationMethod::Refine;
+  opt.report = gbec::ReportDetail::Transform;
+  EXPECT_THROW(gbec::calibrate(tool, d, opt), std::invalid_argument);
+  opt.method = CalibrationMethod::Grooves;
+  opt.report = static_cast<gbec::ReportDetail>(7);
+  EXPECT_THROW(gbec::calibrate(tool, d, opt), std::invalid_argument);
+  EXPECT_EQ(gbec::report_detail_from_string("transform"), gbec::ReportDetail::Transform);
+  EXPECT_EQ(gbec::to_string(gbec::report_detail_from_string("full")), "full");
+  EXPECT_THROW(gbec::report_detail_from_string("lean"), std::invalid_argument);
+  // A transform-only grooves result still refuses degenerate data as Full does.
+  gbec::Digitization one;
+  one.grooves["G1"] = d.grooves.at("G1");
+  opt = CalibrationOptions{};
+  opt.report = gbec::ReportDetail::Transform;
+  EXPECT_THROW(gbec::calibrate(tool, one, opt), gbec::DegenerateGeometryError);
+}

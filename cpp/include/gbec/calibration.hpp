@@ -36,6 +36,18 @@ enum class GrooveOrientation {
   BestFit,            ///< choose the per-groove directions that minimise the FRE
 };
 
+/// How much of the CalibrationResult calibrate() computes.
+enum class ReportDetail {
+  /// Everything: per-groove and per-landmark reports, FLE, σ, outlier flags, observability,
+  /// covariance (the default).
+  Full,
+  /// Only T_eff_marker, method, fre_mm and num_pairs, bit-identical to Full's; every other field
+  /// stays empty (result.report says so). The grooves' lines are fitted by a lean pass (centroid,
+  /// scatter, direction, extent; no per-point arrays or σ medians) unless `robust`. For a loop
+  /// that recalibrates and only needs the transform. Closed-form methods only (not Refine).
+  Transform,
+};
+
 /// Largest samples_per_groove accepted: more samples add no information (they lie on one fitted
 /// line), and an absurd count must fail cleanly instead of allocating gigabytes.
 inline constexpr int kMaxSamplesPerGroove = 10000;
@@ -54,6 +66,8 @@ struct CalibrationOptions {
   RobustOptions robust_options;
   /// Settings of CalibrationMethod::Refine only.
   RefinementOptions refinement;
+  /// Full (default) or Transform (T_eff_marker, fre_mm, num_pairs only; closed-form methods).
+  ReportDetail report = ReportDetail::Full;
 };
 
 /// Per-groove report (all mm).
@@ -96,6 +110,9 @@ struct CalibrationResult {
   /// lines and of the landmark residuals together.
   double fre_mm = 0.0;
   int num_pairs = 0;         ///< pairs in the registration; refine: groove points + landmarks
+  /// What was computed: with ReportDetail::Transform only the four fields above are; the rest
+  /// keep their empty defaults (no grooves / landmarks reports, no FLE, σ 0, no covariance).
+  ReportDetail report = ReportDetail::Full;
   std::vector<GrooveReport> grooves;      ///< one per digitized groove (whatever the method)
   std::vector<LandmarkReport> landmarks;  ///< one per digitized landmark (whatever the method)
   /// RMS over all groove points of fle_before_mm / fle_after_mm; empty without grooves.
@@ -140,7 +157,8 @@ struct CalibrationResult {
 ///         non-finite points, a groove with fewer than 2 points, samples_per_groove outside
 ///         [2, kMaxSamplesPerGroove], coordinates beyond ±1e12 mm, or a
 ///         method without the data it needs (landmarks: ≥ 3 landmarks; grooves: ≥ 1 groove),
-///         invalid robust or refinement options.
+///         invalid robust or refinement options, an invalid `report`, or
+///         ReportDetail::Transform with CalibrationMethod::Refine.
 /// @throws DegenerateGeometryError the features used are collinear (e.g. one groove alone, or
 ///         parallel grooves on one line) or a groove's points coincide; for Refine also when the
 ///         features leave a pose direction free (e.g. all grooves parallel) and the endpoint
@@ -157,6 +175,9 @@ inline constexpr std::array<CalibrationMethod, 4> kCalibrationMethods = {
 inline constexpr std::array<GrooveOrientation, 2> kGrooveOrientations = {GrooveOrientation::DigitizationOrder,
                                                                          GrooveOrientation::BestFit};
 
+/// Every report detail, the default first (gbec.calibration.REPORTS).
+inline constexpr std::array<ReportDetail, 2> kReportDetails = {ReportDetail::Full, ReportDetail::Transform};
+
 /// Name used in reports and the Python API ("grooves", "landmarks", "combined", "refine").
 std::string to_string(CalibrationMethod method);
 /// Inverse of to_string; @throws std::invalid_argument listing the valid names.
@@ -165,5 +186,9 @@ CalibrationMethod calibration_method_from_string(const std::string& name);
 std::string to_string(GrooveOrientation orientation);
 /// Inverse of to_string; @throws std::invalid_argument listing the valid names.
 GrooveOrientation groove_orientation_from_string(const std::string& name);
+/// "full", "transform".
+std::string to_string(ReportDetail report);
+/// Inverse of to_string; @throws std::invalid_argument listing the valid names.
+ReportDetail report_detail_from_string(const std::string& name);
 
 }  // namespace gbec
