@@ -1,5 +1,6 @@
 // Bindings for registration, line fit, tool model and calibration.
 #include <gbec/calibration.hpp>
+#include <gbec/errors.hpp>
 #include <gbec/observability.hpp>
 #include <gbec/refinement.hpp>
 #include <gbec/registration.hpp>
@@ -17,7 +18,17 @@ namespace gbec::python {
 
 namespace {
 
+// Diagnostics of a transform-only result raise instead of returning empty values.
+void require_full(const CalibrationResult& r, const char* field) {
+  if (r.report != ReportDetail::Full) {
+    throw GbecError(std::string("CalibrationResult.") + field +
+                    ": this result was calibrated with report='transform', which computes only T_eff_marker, "
+                    "method, fre_mm and num_pairs; calibrate with report='full' to get " + field);
+  }
+}
+
 py::dict line_fits(const CalibrationResult& r) {
+  require_full(r, "lines");
   py::dict d;
   for (const auto& g : r.grooves) d[py::str(g.name)] = g.line;
   return d;
@@ -50,12 +61,29 @@ RobustOptions robust_options_from(const std::string& loss, double loss_scale, co
   return o;
 }
 
+template <typename D>
+auto full_member(D CalibrationResult::*member, const char* field) {
+  return [member, field](const CalibrationResult& r) -> const D& {
+    require_full(r, field);
+    return r.*member;
+  };
+}
+
+template <typename D>
+auto full_alias(D CalibrationResult::*member, const char* old_name, const char* new_name, const char* field) {
+  return [alias = deprecated_alias(member, old_name, new_name), field](const CalibrationResult& r) -> D {
+    require_full(r, field);
+    return alias(r);
+  };
+}
+
 }  // namespace
 
 void bind_core(py::module_& m) {
   m.attr("MAX_SAMPLES_PER_GROOVE") = kMaxSamplesPerGroove;
   m.attr("CALIBRATION_METHODS") = names_of(kCalibrationMethods);
   m.attr("GROOVE_ORIENTATIONS") = names_of(kGrooveOrientations);
+  m.attr("CALIBRATION_REPORTS") = names_of(kReportDetails);
   m.attr("ROBUST_LOSSES") = names_of(kRobustLosses);
   py::class_<RegistrationResult>(m, "RegistrationResult",
                                  "Paired-point registration result; see gbec.register_points.")
@@ -285,10 +313,15 @@ void bind_core(py::module_& m) {
       .def_property_readonly("fre", deprecated_alias(&CalibrationResult::fre_mm, "CalibrationResult.fre", "fre_mm"),
                              "Deprecated alias of fre_mm (kept for one release).")
       .def_readonly("num_pairs", &CalibrationResult::num_pairs)
-      .def_readonly("grooves", &CalibrationResult::grooves, "list[GrooveReport], one per digitized groove.")
+      .def_property_readonly(
+          "report", [](const CalibrationResult& r) { return to_string(r.report); },
+          "\"full\", or \"transform\": only T_eff_marker, method, fre_mm and num_pairs were computed, and the "
+          "diagnostics raise gbec.GbecError.")
+      .def_property_readonly("grooves", full_member(&CalibrationResult::grooves, "grooves"), "list[GrooveReport], one per digitized groove.")
       .def_property_readonly(
           "groove_residuals",
           [](const CalibrationResult& r) {
+            require_full(r, "groove_residuals");
             py::dict d;
             for (const auto& g : r.grooves) d[py::str(g.name)] = g.residual_mm;
             return d;
@@ -297,6 +330,7 @@ void bind_core(py::module_& m) {
       .def_property_readonly(
           "landmark_residuals",
           [](const CalibrationResult& r) {
+            require_full(r, "landmark_residuals");
             py::dict d;
             for (const auto& l : r.landmarks) d[py::str(l.name)] = l.residual_mm;
             return d;
@@ -305,24 +339,26 @@ void bind_core(py::module_& m) {
       .def_property_readonly(
           "line_errors",
           [](const CalibrationResult& r) {
+            require_full(r, "line_errors");
             py::dict d;
             for (const auto& g : r.grooves) d[py::str(g.name)] = g.line.rms_mm;
             return d;
           },
           "{groove: RMS distance of its points to their fitted line, mm} (the paper's Fig. 6).")
       .def_property_readonly("lines", &line_fits, "{groove: LineFit}.")
-      .def_readonly("fle_before_mm", &CalibrationResult::fle_before_mm,
+      .def_property_readonly("fle_before_mm", full_member(&CalibrationResult::fle_before_mm, "fle_before_mm"),
                     "RMS distance of all groove points to the CAD grooves in the marker frame, mm (None without grooves).")
-      .def_readonly("fle_after_mm", &CalibrationResult::fle_after_mm,
+      .def_property_readonly("fle_after_mm", full_member(&CalibrationResult::fle_after_mm, "fle_after_mm"),
                     "Same after projecting the points on their fitted lines, mm (None without grooves).")
-      .def_property_readonly("fle_before", deprecated_alias(&CalibrationResult::fle_before_mm, "CalibrationResult.fle_before", "fle_before_mm"),
+      .def_property_readonly("fle_before", full_alias(&CalibrationResult::fle_before_mm, "CalibrationResult.fle_before", "fle_before_mm", "fle_before"),
                              "Deprecated alias of fle_before_mm (kept for one release).")
-      .def_property_readonly("fle_after", deprecated_alias(&CalibrationResult::fle_after_mm, "CalibrationResult.fle_after", "fle_after_mm"),
+      .def_property_readonly("fle_after", full_alias(&CalibrationResult::fle_after_mm, "CalibrationResult.fle_after", "fle_after_mm", "fle_after"),
                              "Deprecated alias of fle_after_mm (kept for one release).")
-      .def_readonly("landmarks", &CalibrationResult::landmarks, "list[LandmarkReport], one per digitized landmark.")
+      .def_property_readonly("landmarks", full_member(&CalibrationResult::landmarks, "landmarks"), "list[LandmarkReport], one per digitized landmark.")
       .def_property_readonly(
           "covariance",
           [](const CalibrationResult& r) -> py::object {
+            require_full(r, "covariance");
             if (!r.covariance) return py::none();
             return py::cast(Eigen::MatrixXd(*r.covariance));
           },
@@ -331,6 +367,7 @@ void bind_core(py::module_& m) {
       .def_property_readonly(
           "std_rotation_deg",
           [](const CalibrationResult& r) -> py::object {
+            require_full(r, "std_rotation_deg");
             if (!r.covariance) return py::none();
             return py::cast(Eigen::VectorXd(r.std_rotation_deg()));
           },
@@ -338,6 +375,7 @@ void bind_core(py::module_& m) {
       .def_property_readonly(
           "std_translation_mm",
           [](const CalibrationResult& r) -> py::object {
+            require_full(r, "std_translation_mm");
             if (!r.covariance) return py::none();
             return py::cast(Eigen::VectorXd(r.std_translation_mm()));
           },
@@ -345,6 +383,7 @@ void bind_core(py::module_& m) {
       .def(
           "predicted_tre",
           [](const CalibrationResult& r, const py::object& point) {
+            require_full(r, "predicted_tre");
             return r.predicted_tre_mm(point_from_array(point, "point"));
           },
           py::arg("point"),
@@ -352,6 +391,7 @@ void bind_core(py::module_& m) {
       .def(
           "target_covariance",
           [](const CalibrationResult& r, const py::object& point) {
+            require_full(r, "target_covariance");
             const Eigen::Vector3d p = point_from_array(point, "point");
             if (!r.covariance) r.predicted_tre_mm(p);  // throws the explanatory GbecError
             return Eigen::Matrix3d(target_covariance(*r.covariance, r.T_eff_marker, p));
@@ -360,12 +400,14 @@ void bind_core(py::module_& m) {
       .def(
           "fitzpatrick1998_tre",
           [](const CalibrationResult& r, const py::object& point) {
+            require_full(r, "fitzpatrick1998_tre");
             return r.fitzpatrick1998_tre_mm(point_from_array(point, "point"));
           },
           py::arg("point"), "Fitzpatrick-West-Maurer 1998 TRE (mm) at a point (landmarks method only).")
       .def_property_readonly(
           "outliers",
           [](const CalibrationResult& r) {
+            require_full(r, "outliers");
             py::dict d;
             for (const auto& g : r.grooves) d[py::str(g.name)] = indices_to_array(g.outliers);
             for (const auto& l : r.landmarks) {
@@ -377,21 +419,22 @@ void bind_core(py::module_& m) {
       .def_property_readonly(
           "weights",
           [](const CalibrationResult& r) {
+            require_full(r, "weights");
             py::dict d;
             for (const auto& g : r.grooves) d[py::str(g.name)] = g.weights;
             for (const auto& l : r.landmarks) d[py::str(l.name)] = Eigen::VectorXd::Constant(1, l.weight);
             return d;
           },
           "{feature: (N,) robust weights}.")
-      .def_readonly("observability", &CalibrationResult::observability)
-      .def_readonly("sigma_mm", &CalibrationResult::sigma_mm, "Robust per-axis sigma of the groove residuals, mm.")
-      .def_readonly("landmark_sigma_mm", &CalibrationResult::landmark_sigma_mm,
+      .def_property_readonly("observability", full_member(&CalibrationResult::observability, "observability"))
+      .def_property_readonly("sigma_mm", full_member(&CalibrationResult::sigma_mm, "sigma_mm"), "Robust per-axis sigma of the groove residuals, mm.")
+      .def_property_readonly("landmark_sigma_mm", full_member(&CalibrationResult::landmark_sigma_mm, "landmark_sigma_mm"),
                     "Robust per-axis sigma of the landmark residuals, mm (0 with fewer than 3 landmarks).")
-      .def_property_readonly("sigma", deprecated_alias(&CalibrationResult::sigma_mm, "CalibrationResult.sigma", "sigma_mm"),
+      .def_property_readonly("sigma", full_alias(&CalibrationResult::sigma_mm, "CalibrationResult.sigma", "sigma_mm", "sigma"),
                              "Deprecated alias of sigma_mm (kept for one release).")
-      .def_property_readonly("landmark_sigma", deprecated_alias(&CalibrationResult::landmark_sigma_mm, "CalibrationResult.landmark_sigma", "landmark_sigma_mm"),
+      .def_property_readonly("landmark_sigma", full_alias(&CalibrationResult::landmark_sigma_mm, "CalibrationResult.landmark_sigma", "landmark_sigma_mm", "landmark_sigma"),
                              "Deprecated alias of landmark_sigma_mm (kept for one release).")
-      .def_readonly("refinement", &CalibrationResult::refinement, "RefinementSummary (refine only) or None.");
+      .def_property_readonly("refinement", full_member(&CalibrationResult::refinement, "refinement"), "RefinementSummary (refine only) or None.");
 
   m.def(
       "analyse_observability",
@@ -410,11 +453,13 @@ void bind_core(py::module_& m) {
   m.def(
       "_calibrate_stage_times",
       [](const ToolModel& tool, const std::map<std::string, py::object>& grooves,
-         const std::map<std::string, py::object>& landmarks, const std::string& method, int samples_per_groove) {
+         const std::map<std::string, py::object>& landmarks, const std::string& method, int samples_per_groove,
+         const std::string& report) {
         const Digitization d = digitization_from(grooves, landmarks);
         CalibrationOptions opt;
         opt.method = calibration_method_from_string(method);
         opt.samples_per_groove = samples_per_groove;
+        opt.report = report_detail_from_string(report);
         detail::CalibrationStageTimes st;
         double total = 0.0;
         {
@@ -433,7 +478,8 @@ void bind_core(py::module_& m) {
         return out;
       },
       py::arg("tool"), py::arg("grooves"), py::arg("landmarks"), py::arg("method") = "grooves",
-      py::arg("samples_per_groove") = CalibrationOptions{}.samples_per_groove);
+      py::arg("samples_per_groove") = CalibrationOptions{}.samples_per_groove,
+      py::arg("report") = to_string(CalibrationOptions{}.report));
 
   m.def(
       "fitzpatrick1998_tre",
@@ -450,7 +496,7 @@ void bind_core(py::module_& m) {
          const std::string& orientation, bool robust, const std::string& loss, double loss_scale,
          const py::object& sigma_mm, double outlier_threshold, const py::object& landmark_sigma_mm,
          const py::object& endpoint_sigma_mm, const py::object& initial_T_eff_marker, double observability_tolerance,
-         int max_iterations) {
+         int max_iterations, const std::string& report) {
         const Digitization d = digitization_from(grooves, landmarks);
         CalibrationOptions opt;
         opt.method = calibration_method_from_string(method);
@@ -471,6 +517,7 @@ void bind_core(py::module_& m) {
         }
         opt.refinement.observability_tolerance = observability_tolerance;
         opt.refinement.max_iterations = max_iterations;
+        opt.report = report_detail_from_string(report);
         py::gil_scoped_release release;
         return calibrate(tool, d, opt);
       },
@@ -484,7 +531,8 @@ void bind_core(py::module_& m) {
       py::arg("outlier_threshold") = RobustOptions{}.outlier_threshold, py::arg("landmark_sigma_mm") = py::none(),
       py::arg("endpoint_sigma_mm") = py::none(), py::arg("initial_T_eff_marker") = py::none(),
       py::arg("observability_tolerance") = RefinementOptions{}.observability_tolerance,
-      py::arg("max_iterations") = RefinementOptions{}.max_iterations);
+      py::arg("max_iterations") = RefinementOptions{}.max_iterations,
+      py::arg("report") = to_string(CalibrationOptions{}.report));
 }
 
 }  // namespace gbec::python

@@ -9,6 +9,7 @@ MAX_SAMPLES_PER_GROOVE: int
 # The names each string option accepts, from the C++ tables (kCalibrationMethods, ...), default first.
 CALIBRATION_METHODS: tuple[str, ...]
 GROOVE_ORIENTATIONS: tuple[str, ...]
+CALIBRATION_REPORTS: tuple[str, ...]
 ROBUST_LOSSES: tuple[str, ...]
 AXXB_METHODS: tuple[str, ...]
 AXZB_METHODS: tuple[str, ...]
@@ -170,6 +171,9 @@ class CalibrationResult:
     def fre_mm(self) -> float: ...
     @property
     def num_pairs(self) -> int: ...
+    # "full", or "transform": then every property below raises GbecError.
+    @property
+    def report(self) -> str: ...
     @property
     def grooves(self) -> list[GrooveReport]: ...
     @property
@@ -184,7 +188,8 @@ class CalibrationResult:
     def fle_before_mm(self) -> float | None: ...
     @property
     def fle_after_mm(self) -> float | None: ...
-    landmarks: list[LandmarkReport]
+    @property
+    def landmarks(self) -> list[LandmarkReport]: ...
     @property
     def covariance(self) -> NDArray[np.float64] | None: ...
     @property
@@ -198,10 +203,14 @@ class CalibrationResult:
     def outliers(self) -> dict[str, NDArray[np.int32]]: ...
     @property
     def weights(self) -> dict[str, NDArray[np.float64]]: ...
-    observability: Observability
-    sigma_mm: float
-    landmark_sigma_mm: float
-    refinement: RefinementSummary | None
+    @property
+    def observability(self) -> Observability: ...
+    @property
+    def sigma_mm(self) -> float: ...
+    @property
+    def landmark_sigma_mm(self) -> float: ...
+    @property
+    def refinement(self) -> RefinementSummary | None: ...
     # Deprecated aliases (kept for one release) of fre_mm, fle_before_mm, fle_after_mm, sigma_mm,
     # landmark_sigma_mm.
     @property
@@ -210,8 +219,10 @@ class CalibrationResult:
     def fle_before(self) -> float | None: ...
     @property
     def fle_after(self) -> float | None: ...
-    sigma: float
-    landmark_sigma: float
+    @property
+    def sigma(self) -> float: ...
+    @property
+    def landmark_sigma(self) -> float: ...
 
 def calibrate(
     tool: ToolModel,
@@ -231,6 +242,7 @@ def calibrate(
     initial_T_eff_marker: ArrayLike | None = None,
     observability_tolerance: float = 1e-8,
     max_iterations: int = 100,
+    report: str = "full",
 ) -> CalibrationResult: ...
 def analyse_observability(
     tool: ToolModel,
@@ -246,6 +258,7 @@ def _calibrate_stage_times(
     landmarks: dict[str, Any],
     method: str = "grooves",
     samples_per_groove: int = 10,
+    report: str = "full",
 ) -> dict[str, float]: ...
 def _scan_csv(
     data: bytes,

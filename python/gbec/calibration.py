@@ -22,11 +22,13 @@ RefinementSummary = _core.RefinementSummary
 METHODS: tuple[str, ...] = _core.CALIBRATION_METHODS
 ORIENTATIONS: tuple[str, ...] = _core.GROOVE_ORIENTATIONS
 LOSSES: tuple[str, ...] = _core.ROBUST_LOSSES
+REPORTS: tuple[str, ...] = _core.CALIBRATION_REPORTS
 
 __all__ = [
     "LOSSES",
     "METHODS",
     "ORIENTATIONS",
+    "REPORTS",
     "CalibrationResult",
     "GrooveReport",
     "LandmarkReport",
@@ -68,6 +70,7 @@ def calibrate(
     initial_T_eff_marker: ArrayLike | None = None,
     observability_tolerance: float = 1e-8,
     max_iterations: int = 100,
+    report: str = "full",
 ) -> CalibrationResult:
     """Calibrate ``T_eff_marker`` from a probe digitization of the tool's grooves and landmarks.
 
@@ -140,6 +143,12 @@ def calibrate(
         counts as unconstrained.
     max_iterations : int
         Refine: Levenberg-Marquardt iteration limit.
+    report : {"full", "transform"}
+        ``"full"`` (default): every diagnostic below. ``"transform"``: only ``.T_eff_marker``,
+        ``.method``, ``.fre_mm`` and ``.num_pairs`` (bit-identical to ``"full"``'s), computed
+        without the per-point reports, for a loop that recalibrates and needs the transform
+        alone; ``.report`` is then ``"transform"`` and every other field raises
+        ``gbec.GbecError``. Closed-form methods only (``"refine"`` refuses it).
 
     Returns
     -------
@@ -200,6 +209,13 @@ def calibrate(
         raise ValueError(f"unknown orientation {orientation!r}; choose one of: {', '.join(ORIENTATIONS)}")
     if loss not in LOSSES:
         raise ValueError(f"unknown loss {loss!r}; choose one of: {', '.join(LOSSES)}")
+    if report not in REPORTS:
+        raise ValueError(f"unknown report {report!r}; choose one of: {', '.join(REPORTS)}")
+    if report != "full" and method == "refine":
+        raise ValueError(
+            f"report={report!r} is for the closed-form methods (grooves, landmarks, combined); "
+            "method 'refine' computes its diagnostics as part of the solve, so use report='full'"
+        )
     g = _float_arrays(as_mapping(grooves, "grooves"), "groove '{}' points")
     lm = _float_arrays(as_mapping(landmarks, "landmarks"), "landmark '{}'")
     spg = as_int(samples_per_groove, "samples_per_groove", 2, _core.MAX_SAMPLES_PER_GROOVE)
@@ -222,6 +238,7 @@ def calibrate(
         initial_T_eff_marker=init,
         observability_tolerance=as_float(observability_tolerance, "observability_tolerance"),
         max_iterations=iterations,
+        report=report,
     )
 
 
