@@ -145,7 +145,12 @@ int main() {
   landmarks_only.landmarks = with_landmarks.landmarks;
   gbec::CalibrationOptions opt;
   time_calibrate("calibrate_grooves_8x52", tool, grooves_only, opt, 5001, true);
+  // The transform alone (ReportDetail::Transform): what a recalibration loop asks for.
+  opt.report = gbec::ReportDetail::Transform;
+  time_calibrate("calibrate_grooves_transform_8x52", tool, grooves_only, opt, 5001, true);
   opt.method = gbec::CalibrationMethod::Combined;
+  time_calibrate("calibrate_combined_transform_8x52", tool, with_landmarks, opt, 5001, true);
+  opt.report = gbec::ReportDetail::Full;
   time_calibrate("calibrate_combined_8x52", tool, with_landmarks, opt, 5001, true);
   opt.method = gbec::CalibrationMethod::Landmarks;
   time_calibrate("calibrate_landmarks_16", tool, landmarks_only, opt, 5001, true);
