@@ -1,6 +1,6 @@
 """Time and peak memory of the AX = XB closed forms on all pose pairs vs the number of poses (not a test).
 
-Runs build/cpp/bench_pairs (built with the C++ tests: make build-cpp) once per row, in a fresh
+Runs build/py/bench_pairs (built with the C++ tests: make build) once per row, in a fresh
 process: poses x method x path, where path "all" is gbec's pairs="all" (the pair sums in O(N)),
 "stream" the per-pair streamed sums it replaced (closed form only; "diff" is the largest
 difference of its 4x4 result from "all"), "consecutive" pairs="consecutive", and "ml" pairs="all"
@@ -28,7 +28,7 @@ def main() -> int:
     ap.add_argument("--repeats", type=int, default=3)
     ap.add_argument("--stream-max", type=int, default=1000, help="largest N for the slow per-pair path")
     ap.add_argument("--paths", nargs="+", default=["all", "stream", "consecutive", "ml"])
-    ap.add_argument("--binary", default=str(pathlib.Path(__file__).resolve().parents[1] / "build/cpp/bench_pairs"))
+    ap.add_argument("--binary", default=str(pathlib.Path(__file__).resolve().parents[1] / "build/py/bench_pairs"))
     args = ap.parse_args()
     print(f"{'poses':>6s} {'method':15s} {'path':12s} {'best s':>9s} {'median s':>9s} {'peak MB':>8s} {'growth MB':>9s}"
           f" {'diff':>9s}")
