@@ -6,7 +6,7 @@ anything and names the file, line and problem of a bad input. The fast path read
 careful way (:func:`head_rows`) and the rows after it in one pass in the C++ core
 (:func:`scan_block`), which gives up on anything it cannot read exactly as the careful path does
 (a quote, a byte beyond ASCII, a row of another width, a field that is not a plain number where
-one is needed); a reader then reads the file the careful way (:func:`fast_or_none`), so that every
+one is needed); a reader then reads the file the careful way (:func:`read_fast_or_careful`), so that every
 error is the careful path's.
 """
 
@@ -27,7 +27,7 @@ from gbec.errors import InputError, shown
 from gbec.pose_stream import ProgressFn
 
 __all__ = [
-    "BAD_FLOAT", "Block", "Head", "csv_rows", "decode_text", "fast_or_none", "head_rows", "in_range", "is_number",
+    "BAD_FLOAT", "Block", "Head", "csv_rows", "decode_text", "read_fast_or_careful", "head_rows", "in_range", "is_number",
     "numeric_columns", "plain", "read_data", "read_text", "read_utf8", "scan_block", "split_lines",
 ]
 
@@ -215,13 +215,26 @@ def int_column(cells: np.ndarray, name: str, lines: np.ndarray, path: str) -> np
 _T = TypeVar("_T")
 
 
-def fast_or_none(read: Callable[..., _T | None], *args: object) -> _T | None:
-    """``read(*args)``, or None when it gives up or finds a problem (an InputError): the caller
-    then reads the file the careful way, which says the problem as it always has."""
-    try:
-        return read(*args)
-    except InputError:
-        return None
+def read_fast_or_careful(
+    path: str | os.PathLike, text: str | None, progress: ProgressFn | None,
+    fast: Callable[..., _T | None], careful: Callable[..., _T], *args: object,
+) -> _T:
+    """A reader's dispatch: ``fast(path, data, *args)`` on the file's bytes unless the caller gave
+    its text; when that gives up or finds a problem (an InputError), ``careful(path, text, *args,
+    progress)``, which says the problem as it always has."""
+    spath = str(path)
+    if text is None:
+        data = read_data(path)
+        try:
+            result = fast(spath, data, *args)
+        except InputError:
+            result = None
+        if result is not None:
+            if progress is not None:
+                progress(1.0)
+            return result
+        text = decode_text(path, data)
+    return careful(spath, text, *args, progress)
 
 
 @dataclass

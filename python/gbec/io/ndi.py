@@ -39,14 +39,12 @@ from gbec.io._text import (
     BAD_FLOAT,
     MAX_MAGNITUDE,
     csv_rows,
-    decode_text,
-    fast_or_none,
+    read_fast_or_careful,
     head_rows,
     in_range,
     int_column,
     numeric_columns,
     plain,
-    read_data,
     read_text,
     scan_block,
 )
@@ -132,16 +130,7 @@ def read_ndi_track(
     dict of str to PoseStream
         Keyed by tool name (the text between ``Port ...:`` and ``s/n:``, or ``Port 1`` in old files).
     """
-    spath = str(path)
-    if text is None:
-        data = read_data(path)
-        streams = fast_or_none(_read_ndi_track_fast, spath, data, units, accept_states)
-        if streams is not None:
-            if progress is not None:
-                progress(1.0)
-            return streams
-        text = decode_text(path, data)
-    return _read_ndi_track_careful(spath, text, units, accept_states, progress)
+    return read_fast_or_careful(path, text, progress, _read_ndi_track_fast, _read_ndi_track_careful, units, accept_states)
 
 
 def _ndi_keys(blocks: list[dict]) -> list[tuple[str, str, str]]:

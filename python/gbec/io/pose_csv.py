@@ -35,14 +35,12 @@ from gbec.errors import InputError, shown
 from gbec.io._poses import UNIT_SCALE, poses_from_matrices, poses_from_quaternions
 from gbec.io._text import (
     csv_rows,
-    decode_text,
-    fast_or_none,
+    read_fast_or_careful,
     head_rows,
     in_range,
     int_column,
     numeric_columns,
     plain,
-    read_data,
     scan_block,
     split_lines,
 )
@@ -65,16 +63,7 @@ def read_ros_pose_csv(
     path: str | os.PathLike, units: str = "m", progress: ProgressFn | None = None, text: str | None = None
 ) -> dict[str, PoseStream]:
     """Read a ROS-style ``label,x,y,z,qx,qy,qz,qw`` pose log; see the module docstring."""
-    spath = str(path)
-    if text is None:
-        data = read_data(path)
-        streams = fast_or_none(_read_ros_pose_fast, spath, data, units)
-        if streams is not None:
-            if progress is not None:
-                progress(1.0)
-            return streams
-        text = decode_text(path, data)
-    return _read_ros_pose_careful(spath, text, units, progress)
+    return read_fast_or_careful(path, text, progress, _read_ros_pose_fast, _read_ros_pose_careful, units)
 
 
 def _read_ros_pose_careful(spath: str, text: str, units: str, progress: ProgressFn | None) -> dict[str, PoseStream]:
@@ -203,16 +192,7 @@ def read_pose_table(
     path: str | os.PathLike, units: str | None = None, progress: ProgressFn | None = None, text: str | None = None
 ) -> dict[str, PoseStream]:
     """Read a plain pose table with a header; see the module docstring."""
-    spath = str(path)
-    if text is None:
-        data = read_data(path)
-        streams = fast_or_none(_read_pose_table_fast, spath, data, units)
-        if streams is not None:
-            if progress is not None:
-                progress(1.0)
-            return streams
-        text = decode_text(path, data)
-    return _read_pose_table_careful(spath, text, units, progress)
+    return read_fast_or_careful(path, text, progress, _read_pose_table_fast, _read_pose_table_careful, units)
 
 
 def _table_units(layout: dict, header: list[str], text: str, line: int, units: str | None, path: str) -> str:
