@@ -52,9 +52,8 @@ void fit_line_core(const Eigen::Matrix3Xd& points, const Eigen::MatrixBase<Weigh
   fit.direction = eig.vectors.col(0).normalized();
 }
 
-}  // namespace
-
-LineFit fit_line(const Eigen::Matrix3Xd& points, const Eigen::VectorXd& weights) {
+// At least 2 finite points (fit_line's and fit_line_extent's argument check); their count.
+Eigen::Index checked_points(const Eigen::Matrix3Xd& points) {
   const Eigen::Index n = points.cols();
   if (n < 2) {
     std::ostringstream os;
@@ -62,6 +61,13 @@ LineFit fit_line(const Eigen::Matrix3Xd& points, const Eigen::VectorXd& weights)
     throw std::invalid_argument(os.str());
   }
   detail::require_finite(points, "fit_line: points");
+  return n;
+}
+
+}  // namespace
+
+LineFit fit_line(const Eigen::Matrix3Xd& points, const Eigen::VectorXd& weights) {
+  const Eigen::Index n = checked_points(points);
 
   LineFit fit;
   fit.weights = detail::checked_weights(weights, n, "fit_line");
@@ -167,13 +173,7 @@ LineFit fit_line_robust(const Eigen::Matrix3Xd& points, const RobustOptions& opt
 }
 
 LineFit detail::fit_line_extent(const Eigen::Matrix3Xd& points) {
-  const Eigen::Index n = points.cols();
-  if (n < 2) {
-    std::ostringstream os;
-    os << "fit_line: needs at least 2 points, got " << n;
-    throw std::invalid_argument(os.str());
-  }
-  detail::require_finite(points, "fit_line: points");
+  const Eigen::Index n = checked_points(points);
   // Unit weights from a buffer kept per thread: the same centroid product as fit_line's, without
   // allocating a vector of ones per groove.
   thread_local Eigen::VectorXd ones;
