@@ -299,6 +299,19 @@ Eigen::Isometry3d make_isometry(const Eigen::Matrix3d& R, const Eigen::Vector3d&
 Eigen::Isometry3d andreff1999_solve(const Eigen::Matrix<double, 12, 12>& N, const Eigen::Matrix<double, 12, 1>& r);
 Eigen::Isometry3d daniilidis1999_solve(const Eigen::Matrix<double, 8, 8>& N);
 
+// Daniilidis 1999: one motion's 6 x 8 block of the dual-quaternion system, from the
+// vector parts a, b of the rotation quaternions and ap, bp of the dual parts; shared by the
+// per-motion sum and the all-pairs moments.
+void daniilidis1999_rows(const Eigen::Vector3d& a, const Eigen::Vector3d& b, const Eigen::Vector3d& ap,
+                         const Eigen::Vector3d& bp, Eigen::Matrix<double, 6, 8>& T) {
+  T.block<3, 1>(0, 0) = a - b;
+  T.block<3, 3>(0, 1) = skew(a + b);
+  T.block<3, 1>(3, 0) = ap - bp;
+  T.block<3, 3>(3, 1) = skew(ap + bp);
+  T.block<3, 1>(3, 4) = a - b;
+  T.block<3, 3>(3, 5) = skew(a + b);
+}
+
 Eigen::Matrix3d tsai1989_rotation(const Eigen::Matrix3d& N, const Eigen::Vector3d& r) {
   const Eigen::Vector3d p = solve_normal<3>(N, r, "tsai1989 rotation");
   return Eigen::Quaterniond(1.0, p.x(), p.y(), p.z()).normalized().toRotationMatrix();
@@ -419,12 +432,7 @@ Eigen::Isometry3d daniilidis1999(const MotionSource& motions) {
     const Eigen::Vector3d a = m.qa.vec(), b = m.qb.vec();
     const Eigen::Quaterniond ta(0.0, m.ta.x(), m.ta.y(), m.ta.z()), tb(0.0, m.tb.x(), m.tb.y(), m.tb.z());
     const Eigen::Vector3d ap = 0.5 * (ta * m.qa).vec(), bp = 0.5 * (tb * m.qb).vec();
-    T.block<3, 1>(0, 0) = a - b;
-    T.block<3, 3>(0, 1) = skew(a + b);
-    T.block<3, 1>(3, 0) = ap - bp;
-    T.block<3, 3>(3, 1) = skew(ap + bp);
-    T.block<3, 1>(3, 4) = a - b;
-    T.block<3, 3>(3, 5) = skew(a + b);
+    daniilidis1999_rows(a, b, ap, bp, T);
     N.noalias() += T.transpose() * T;
   });
   return daniilidis1999_solve(N);
@@ -683,12 +691,7 @@ Eigen::Isometry3d axxb_from_sums(AxxbMethod method, const AllPairSums& s) {
       normal_from_gram<6, 8, kQuaternionTerms>(s.quaternion_gram, [](const QuaternionTerms& y, Eigen::Matrix<double, 6, 8>& T,
                                                                      Eigen::Matrix<double, 6, 1>&) {
         const Eigen::Vector3d a = y.segment<3>(1), ap = y.segment<3>(4), b = y.segment<3>(8), bp = y.segment<3>(11);
-        T.block<3, 1>(0, 0) = a - b;
-        T.block<3, 3>(0, 1) = skew(a + b);
-        T.block<3, 1>(3, 0) = ap - bp;
-        T.block<3, 3>(3, 1) = skew(ap + bp);
-        T.block<3, 1>(3, 4) = a - b;
-        T.block<3, 3>(3, 5) = skew(a + b);
+        daniilidis1999_rows(a, b, ap, bp, T);
       }, N, unused);
       return daniilidis1999_solve(N);
     }
