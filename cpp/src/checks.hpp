@@ -7,6 +7,7 @@
 #include <sstream>
 #include <stdexcept>
 #include <string>
+#include <type_traits>
 
 namespace gbec::detail {
 
@@ -15,12 +16,21 @@ namespace gbec::detail {
 inline constexpr double kMaxCoordinateMm = 1e12;
 
 /// Throws std::invalid_argument naming `what` and the point unless every coordinate of `m`
-/// (a 3×N matrix of points, mm) is finite and within ±kMaxCoordinateMm.
-template <typename Derived>
-void require_finite(const Eigen::DenseBase<Derived>& m, const std::string& what) {
+/// (a 3×N matrix of points, mm) is finite and within ±kMaxCoordinateMm. `what` is anything a
+/// stream prints (a literal costs no std::string on the usual, passing, path).
+template <typename Derived, typename What>
+void require_finite(const Eigen::DenseBase<Derived>& m, const What& what) {
   // One vectorised pass for the usual case (a NaN fails the comparison); the loop below finds
-  // and names the offending point.
-  if ((m.derived().array().abs() <= kMaxCoordinateMm).all()) return;
+  // and names the offending point. Plain (contiguous) matrices are read as one flat array, so
+  // the pass does not go three coordinates at a time.
+  if constexpr (std::is_base_of_v<Eigen::PlainObjectBase<Derived>, Derived>) {
+    // Two vectorised reductions: a NaN or infinity makes the sum non-finite; the bound is on the
+    // largest magnitude (the loop below also catches what a sum could hide).
+    const Eigen::Map<const Eigen::ArrayXd> flat(m.derived().data(), m.size());
+    if (m.size() == 0 || (std::isfinite(flat.sum()) && flat.abs().maxCoeff() <= kMaxCoordinateMm)) return;
+  } else {
+    if ((m.derived().array().abs() <= kMaxCoordinateMm).all()) return;
+  }
   for (Eigen::Index j = 0; j < m.cols(); ++j) {
     for (Eigen::Index i = 0; i < m.rows(); ++i) {
       const double v = m(i, j);

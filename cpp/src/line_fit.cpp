@@ -18,16 +18,36 @@ namespace {
 
 // What fit_line and fit_line_extent share, the same arithmetic for both (so that their
 // centroid, direction and extent agree bit for bit): the weighted centroid, the scatter of the
-// centred points in one pass, its eigen-decomposition, the coincidence check and the unoriented
-// direction. Sets fit.centroid, fit.direction, fit.singular_values_mm.
+// centred points in one pass, the dominant eigenvector of the scatter (power iteration, or the
+// full eigen-decomposition when the points are not line-like), the coincidence check and the
+// unoriented direction. Sets fit.centroid, fit.direction and fit.singular_values_mm: all three
+// when `all_values` (fit_line), else only the first (the others 0; fit_line_extent).
+// The first pass also checks the points (finite, within ±kMaxCoordinateMm: require_finite's
+// message when not) and finds max(1, their largest |coordinate|), the coincidence test's scale.
 // A template over the weights' type so that fit_line's (a VectorXd) compile to the code they did.
 template <typename Weights>
-void fit_line_core(const Eigen::Matrix3Xd& points, const Eigen::MatrixBase<Weights>& w, LineFit& fit) {
+void fit_line_core(const Eigen::Matrix3Xd& points, const Eigen::MatrixBase<Weights>& w, bool all_values,
+                   LineFit& fit) {
   const Eigen::Index n = points.cols();
-  fit.centroid = points * w / w.sum();
+  // One pass: Σ wᵢ pᵢ, Σ wᵢ and the largest |coordinate|. A NaN or infinity makes a sum
+  // non-finite (0 · ∞ is NaN too), so only then, or past the bound, does require_finite look
+  // for the point to name.
+  const double* p = points.data();
+  double sx = 0.0, sy = 0.0, sz = 0.0, sw = 0.0, max_abs = 1.0;
+  for (Eigen::Index i = 0; i < n; ++i, p += 3) {
+    const double wi = w[i];
+    sx += wi * p[0];
+    sy += wi * p[1];
+    sz += wi * p[2];
+    sw += wi;
+    max_abs = std::max(max_abs, std::max(std::abs(p[0]), std::max(std::abs(p[1]), std::abs(p[2]))));
+  }
+  if (!(std::isfinite(sx + sy + sz) && max_abs <= detail::kMaxCoordinateMm)) {
+    detail::require_finite(points, "fit_line: points");
+  }
+  fit.centroid = Eigen::Vector3d(sx, sy, sz) / sw;
   // Weighted scatter of the centred points, upper triangle, in one pass.
   Eigen::Matrix3d scatter = Eigen::Matrix3d::Zero();
-  double max_abs = 1.0;
   for (Eigen::Index i = 0; i < n; ++i) {
     const Eigen::Vector3d c = points.col(i) - fit.centroid;
     const Eigen::Vector3d wc = w[i] * c;
@@ -37,41 +57,75 @@ void fit_line_core(const Eigen::Matrix3Xd& points, const Eigen::MatrixBase<Weigh
     scatter(1, 1) += wc[1] * c[1];
     scatter(1, 2) += wc[1] * c[2];
     scatter(2, 2) += wc[2] * c[2];
-    max_abs = std::max(max_abs, points.col(i).cwiseAbs().maxCoeff());
   }
-  const detail::SymmetricEigen3 eig = detail::symmetric_eigen3(scatter);
-  fit.singular_values_mm = eig.values.cwiseMax(0.0).cwiseSqrt();
+  const Eigen::Matrix3d full = scatter.selfadjointView<Eigen::Upper>();
+  const detail::DominantEigen3 dominant = detail::dominant_eigen3(full);
+  double largest = 0.0;
+  if (dominant.found) {
+    largest = dominant.value;
+    fit.direction = dominant.vector;
+    if (all_values) fit.singular_values_mm = detail::symmetric_eigenvalues3(scatter).cwiseMax(0.0).cwiseSqrt();
+  } else {
+    const detail::SymmetricEigen3 eig = detail::symmetric_eigen3(scatter);
+    largest = eig.values[0];
+    fit.direction = eig.vectors.col(0);
+    if (all_values) fit.singular_values_mm = eig.values.cwiseMax(0.0).cwiseSqrt();
+  }
+  if (!all_values) fit.singular_values_mm = Eigen::Vector3d(std::sqrt(std::max(largest, 0.0)), 0.0, 0.0);
   // Relative to the largest weight, so that scaling all weights (e.g. tiny IRLS weights) does not
-  // turn a line into "coincident points".
+  // turn a line into "coincident points". The same λ₁ for both callers, so they agree on it.
   const double scale = max_abs * std::sqrt(w.maxCoeff());
-  if (!(fit.singular_values_mm[0] > 1e-12 * scale)) {
+  if (!(std::sqrt(std::max(largest, 0.0)) > 1e-12 * scale)) {
     throw DegenerateGeometryError(
         "fit_line: all " + std::to_string(n) +
         " points coincide, so they define no line; trace the groove over its length");
   }
-  fit.direction = eig.vectors.col(0).normalized();
+  fit.direction.normalize();
 }
 
-// At least 2 finite points (fit_line's and fit_line_extent's argument check); their count.
-Eigen::Index checked_points(const Eigen::Matrix3Xd& points) {
+// At least 2 points (fit_line's and fit_line_extent's argument check; fit_line_core checks their
+// values); their count.
+Eigen::Index checked_count(const Eigen::Matrix3Xd& points) {
   const Eigen::Index n = points.cols();
   if (n < 2) {
     std::ostringstream os;
     os << "fit_line: needs at least 2 points, got " << n;
     throw std::invalid_argument(os.str());
   }
-  detail::require_finite(points, "fit_line: points");
   return n;
+}
+
+// One IRLS step of fit_line_robust: what fit_line(points, w) gives of the centroid, the
+// (unoriented) direction, distances_mm and sigma_mm, bit for bit (the same core and the same
+// per-point arithmetic), without its projections, summary statistics and weight check (`w` is the
+// loop's own), in buffers the loop reuses. The loop ends with a full fit_line on the last weights.
+void irls_step(const Eigen::Matrix3Xd& points, const Eigen::VectorXd& w, LineFit& step,
+               std::vector<double>& components) {
+  const Eigen::Index n = points.cols();
+  fit_line_core(points, w, /*all_values=*/false, step);
+  step.distances_mm.resize(n);
+  components.resize(2 * static_cast<std::size_t>(n));
+  const Eigen::Matrix<double, 2, 3> basis = detail::perpendicular_basis(step.direction);
+  for (Eigen::Index i = 0; i < n; ++i) {
+    const Eigen::Vector3d centred = points.col(i) - step.centroid;
+    const double t = step.direction.dot(centred);
+    const Eigen::Vector3d perpendicular = centred - step.direction * t;
+    step.distances_mm[i] = std::sqrt(perpendicular.squaredNorm());
+    const Eigen::Vector2d c = basis * perpendicular;
+    components[2 * static_cast<std::size_t>(i)] = std::abs(c[0]);
+    components[2 * static_cast<std::size_t>(i) + 1] = std::abs(c[1]);
+  }
+  step.sigma_mm = detail::robust_sigma_of_magnitudes(components);
 }
 
 }  // namespace
 
 LineFit fit_line(const Eigen::Matrix3Xd& points, const Eigen::VectorXd& weights) {
-  const Eigen::Index n = checked_points(points);
+  const Eigen::Index n = checked_count(points);
 
   LineFit fit;
   fit.weights = detail::checked_weights(weights, n, "fit_line");
-  fit_line_core(points, fit.weights, fit);
+  fit_line_core(points, fit.weights, /*all_values=*/true, fit);
 
   // One pass: the along-line coordinates, their covariance with the point index (for the
   // orientation), the perpendicular offsets' lengths and their components in a basis ⊥ the line
@@ -123,11 +177,17 @@ LineFit fit_line_robust(const Eigen::Matrix3Xd& points, const RobustOptions& opt
   const double scale = std::max(1.0, points.cwiseAbs().maxCoeff());
   if (options.loss != RobustLoss::None) {
     // IRLS: each weighted TLS step does not increase Σ ρ(d²/σ²) (the usual majorisation
-    // argument); stop when the line no longer moves.
+    // argument); stop when the line no longer moves. The steps are lean (irls_step); the line
+    // returned is fit_line's on the last weights.
+    Eigen::VectorXd w(n);
+    LineFit current, next;
+    current.centroid = fit.centroid;
+    current.direction = fit.direction;
+    current.distances_mm = fit.distances_mm;
+    std::vector<double> components;
     for (int iteration = 0; iteration < 100; ++iteration) {
-      Eigen::VectorXd w(n);
       for (Eigen::Index i = 0; i < n; ++i) {
-        const double d = fit.distances_mm[i] / sigma;
+        const double d = current.distances_mm[i] / sigma;
         w[i] = robust_weight(options.loss, k, d * d);
       }
       if (!(w.maxCoeff() > 0.0)) {
@@ -136,14 +196,15 @@ LineFit fit_line_robust(const Eigen::Matrix3Xd& points, const RobustOptions& opt
            << sigma << " mm, loss_scale " << k << "), so all weights vanish; give a larger sigma_mm or loss_scale";
         throw std::invalid_argument(os.str());
       }
-      LineFit next = fit_line(points, w);
-      const double moved = (next.centroid - fit.centroid).norm() +
-                           scale * (1.0 - std::abs(next.direction.dot(fit.direction)));
-      fit = std::move(next);
+      irls_step(points, w, next, components);
+      const double moved = (next.centroid - current.centroid).norm() +
+                           scale * (1.0 - std::abs(next.direction.dot(current.direction)));
+      std::swap(current, next);
       // σ follows the line (MAD of its residuals), unless it was given.
-      if (options.sigma_mm <= 0.0) sigma = fit.sigma_mm;
+      if (options.sigma_mm <= 0.0) sigma = current.sigma_mm;
       if (moved <= 1e-13 * scale) break;
     }
+    fit = fit_line(points, w);
   }
   // Weights, flags and extent from the final line; σ re-estimated on its residuals.
   if (options.loss != RobustLoss::None) {
@@ -173,13 +234,13 @@ LineFit fit_line_robust(const Eigen::Matrix3Xd& points, const RobustOptions& opt
 }
 
 LineFit detail::fit_line_extent(const Eigen::Matrix3Xd& points) {
-  const Eigen::Index n = checked_points(points);
+  const Eigen::Index n = checked_count(points);
   // Unit weights from a buffer kept per thread: the same centroid product as fit_line's, without
   // allocating a vector of ones per groove.
   thread_local Eigen::VectorXd ones;
   if (ones.size() < n) ones = Eigen::VectorXd::Ones(n);
   LineFit fit;
-  fit_line_core(points, ones.head(n), fit);
+  fit_line_core(points, ones.head(n), /*all_values=*/false, fit);
   // One pass: the along-line coordinates' extremes and their covariance with the point index
   // (the orientation, as in fit_line).
   const double mean_index = 0.5 * static_cast<double>(n - 1);

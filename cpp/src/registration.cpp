@@ -14,7 +14,7 @@ namespace {
 // scatter matrix (upper triangle given); throws if rank < 2.
 Eigen::Vector3d check_spread(const Eigen::Matrix3d& scatter, double sqrt_w_max, const char* side,
                              const RegistrationOptions& options) {
-  const Eigen::Vector3d sv = detail::symmetric_eigen3(scatter).values.cwiseMax(0.0).cwiseSqrt();
+  const Eigen::Vector3d sv = detail::symmetric_eigenvalues3(scatter).cwiseMax(0.0).cwiseSqrt();
   // Relative to the largest weight: scaling every weight must not make the points "coincident".
   const bool coincident = !(sv[0] > options.coincident_tolerance_mm * sqrt_w_max);
   if (coincident || !(sv[1] > options.collinearity_tolerance * sv[0])) {

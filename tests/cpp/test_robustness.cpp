@@ -22,17 +22,7 @@
 
 namespace {
 
-template <typename Error>
-void expect_error(const std::function<void()>& call, const std::string& fragment) {
-  try {
-    call();
-    ADD_FAILURE() << "no exception; expected one mentioning '" << fragment << "'";
-  } catch (const Error& e) {
-    EXPECT_NE(std::string(e.what()).find(fragment), std::string::npos) << e.what();
-  } catch (const std::exception& e) {
-    ADD_FAILURE() << "wrong exception type: " << e.what();
-  }
-}
+using gbec::test::expect_error;
 
 gbec::Digitization tms_digitization(std::mt19937& rng, const Eigen::Isometry3d& T_eff_marker) {
   const gbec::ToolModel tool = gbec::test::tms_holder();

@@ -3,12 +3,30 @@
 
 #include <gbec/tool_model.hpp>
 
+#include <gtest/gtest.h>
+
 #include <Eigen/Geometry>
 #include <cmath>
+#include <exception>
+#include <functional>
 #include <random>
+#include <string>
 #include <vector>
 
 namespace gbec::test {
+
+/// Expects `call` to throw an `Error` whose message contains `fragment`.
+template <typename Error>
+void expect_error(const std::function<void()>& call, const std::string& fragment) {
+  try {
+    call();
+    ADD_FAILURE() << "no exception; expected one mentioning '" << fragment << "'";
+  } catch (const Error& e) {
+    EXPECT_NE(std::string(e.what()).find(fragment), std::string::npos) << e.what();
+  } catch (const std::exception& e) {
+    ADD_FAILURE() << "wrong exception type: " << e.what();
+  }
+}
 
 /// π for the tests (the library's own lives in cpp/src/geometry.hpp, which is not installed).
 inline constexpr double kPi = 3.14159265358979323846;
