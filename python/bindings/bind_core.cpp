@@ -40,11 +40,27 @@ py::array_t<int> indices_to_array(const std::vector<int>& v) {
   return a;
 }
 
-Digitization digitization_from(const std::map<std::string, py::object>& grooves,
-                               const std::map<std::string, py::object>& landmarks) {
+// The names of a feature mapping (the Python wrapper gives a dict with str keys).
+std::string feature_name(const py::handle& key, const char* what) {
+  if (!PyUnicode_Check(key.ptr())) {
+    throw py::type_error(std::string(what) + " names must be str, got " + std::string(py::str(py::type::handle_of(key).attr("__name__"))));
+  }
+  return key.cast<std::string>();
+}
+
+Digitization digitization_from(const py::dict& grooves, const py::dict& landmarks) {
   Digitization d;
-  for (const auto& [n, p] : grooves) d.grooves[n] = points_from_array(p, "groove '" + n + "' points");
-  for (const auto& [n, p] : landmarks) d.landmarks[n] = point_from_array(p, "landmark '" + n + "'");
+  for (const auto& [key, p] : grooves) {
+    std::string n = feature_name(key, "groove");
+    Eigen::Matrix3Xd& points = d.grooves[n];
+    // A float64 (N, 3) C-contiguous array (what gbec.calibrate passes on) is copied as it is;
+    // anything else goes the careful way, whose messages name the groove.
+    if (!points_from_float64(p, points)) points = points_from_array(p, "groove '" + n + "' points");
+  }
+  for (const auto& [key, p] : landmarks) {
+    const std::string n = feature_name(key, "landmark");
+    d.landmarks[n] = point_from_array(p, "landmark '" + n + "'");
+  }
   return d;
 }
 
@@ -438,8 +454,8 @@ void bind_core(py::module_& m) {
 
   m.def(
       "analyse_observability",
-      [](const ToolModel& tool, const std::map<std::string, py::object>& grooves,
-         const std::map<std::string, py::object>& landmarks, const py::object& T_eff_marker, double tolerance) {
+      [](const ToolModel& tool, const py::dict& grooves,
+         const py::dict& landmarks, const py::object& T_eff_marker, double tolerance) {
         const Digitization d = digitization_from(grooves, landmarks);
         const Eigen::Isometry3d T = isometry_from_array(T_eff_marker, "T_eff_marker");
         py::gil_scoped_release release;
@@ -452,34 +468,40 @@ void bind_core(py::module_& m) {
   // already converted (so the Python-side overhead can be told apart), microseconds.
   m.def(
       "_calibrate_stage_times",
-      [](const ToolModel& tool, const std::map<std::string, py::object>& grooves,
-         const std::map<std::string, py::object>& landmarks, const std::string& method, int samples_per_groove,
-         const std::string& report) {
+      [](const ToolModel& tool, const py::dict& grooves,
+         const py::dict& landmarks, const std::string& method, int samples_per_groove,
+         const std::string& report, int repeat) {
+        if (repeat < 1) throw py::value_error("repeat must be >= 1");
         const Digitization d = digitization_from(grooves, landmarks);
         CalibrationOptions opt;
         opt.method = calibration_method_from_string(method);
         opt.samples_per_groove = samples_per_groove;
         opt.report = report_detail_from_string(report);
-        detail::CalibrationStageTimes st;
-        double total = 0.0;
+        // `repeat` back-to-back calls inside the extension; the median of each figure.
+        std::vector<std::array<double, 6>> runs(static_cast<std::size_t>(repeat));
         {
           py::gil_scoped_release release;
-          const auto a = std::chrono::steady_clock::now();
-          detail::calibrate_timed(tool, d, opt, &st);
-          total = std::chrono::duration<double, std::micro>(std::chrono::steady_clock::now() - a).count();
+          for (auto& run : runs) {
+            detail::CalibrationStageTimes st;
+            const auto a = std::chrono::steady_clock::now();
+            detail::calibrate_timed(tool, d, opt, &st);
+            run = {std::chrono::duration<double, std::micro>(std::chrono::steady_clock::now() - a).count(),
+                   st.fit_features_us, st.pair_us, st.register_us, st.refine_us, st.report_us};
+          }
         }
         py::dict out;
-        out["total"] = total;
-        out["fit_features"] = st.fit_features_us;
-        out["pair"] = st.pair_us;
-        out["register"] = st.register_us;
-        out["refine"] = st.refine_us;
-        out["report"] = st.report_us;
+        const char* keys[] = {"total", "fit_features", "pair", "register", "refine", "report"};
+        for (std::size_t k = 0; k < 6; ++k) {
+          std::vector<double> v;
+          for (const auto& run : runs) v.push_back(run[k]);
+          std::nth_element(v.begin(), v.begin() + static_cast<std::ptrdiff_t>(v.size() / 2), v.end());
+          out[keys[k]] = v[v.size() / 2];
+        }
         return out;
       },
       py::arg("tool"), py::arg("grooves"), py::arg("landmarks"), py::arg("method") = "grooves",
       py::arg("samples_per_groove") = CalibrationOptions{}.samples_per_groove,
-      py::arg("report") = to_string(CalibrationOptions{}.report));
+      py::arg("report") = to_string(CalibrationOptions{}.report), py::arg("repeat") = 1);
 
   m.def(
       "fitzpatrick1998_tre",
@@ -491,8 +513,8 @@ void bind_core(py::module_& m) {
 
   m.def(
       "calibrate",
-      [](const ToolModel& tool, const std::map<std::string, py::object>& grooves,
-         const std::map<std::string, py::object>& landmarks, const std::string& method, int samples_per_groove,
+      [](const ToolModel& tool, const py::dict& grooves,
+         const py::dict& landmarks, const std::string& method, int samples_per_groove,
          const std::string& orientation, bool robust, const std::string& loss, double loss_scale,
          const py::object& sigma_mm, double outlier_threshold, const py::object& landmark_sigma_mm,
          const py::object& endpoint_sigma_mm, const py::object& initial_T_eff_marker, double observability_tolerance,
@@ -521,8 +543,9 @@ void bind_core(py::module_& m) {
         py::gil_scoped_release release;
         return calibrate(tool, d, opt);
       },
-      // Everything after the digitization is a keyword argument whose default is the C++ default.
-      py::arg("tool"), py::arg("grooves"), py::arg("landmarks"), py::kw_only(),
+      // Defaults are the C++ defaults; gbec.calibrate passes every argument positionally, in
+      // this order (a loop of transform-only recalibrations pays for each keyword matched).
+      py::arg("tool"), py::arg("grooves"), py::arg("landmarks"),
       py::arg("method") = to_string(CalibrationOptions{}.method),
       py::arg("samples_per_groove") = CalibrationOptions{}.samples_per_groove,
       py::arg("orientation") = to_string(CalibrationOptions{}.orientation),

@@ -20,6 +20,10 @@ namespace py = pybind11;
 
 /// (N, 3) array-like → 3×N matrix. Raises ValueError naming `what` on a wrong shape.
 Eigen::Matrix3Xd points_from_array(const py::handle& obj, const std::string& what);
+/// The fast path of points_from_array: when `obj` is a C-contiguous float64 ndarray of shape
+/// (N, 3), native byte order, copy it into `out` (its memory is that of a column-major 3×N
+/// matrix) and return true; otherwise leave `out` alone and return false.
+bool points_from_float64(const py::handle& obj, Eigen::Matrix3Xd& out);
 /// (3,) array-like → vector.
 Eigen::Vector3d point_from_array(const py::handle& obj, const std::string& what);
 /// (N,) array-like → vector (empty for None).

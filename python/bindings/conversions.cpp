@@ -1,4 +1,5 @@
 #include <cmath>
+#include <cstring>
 #include <sstream>
 
 #include "bindings.hpp"
@@ -43,6 +44,16 @@ Eigen::Matrix3Xd points_from_array(const py::handle& obj, const std::string& wha
   for (py::ssize_t i = 0; i < n; ++i)
     for (int k = 0; k < 3; ++k) out(k, i) = r(i, k);
   return out;
+}
+
+bool points_from_float64(const py::handle& obj, Eigen::Matrix3Xd& out) {
+  // array_t<double>::check_: an ndarray whose dtype is equivalent to native float64.
+  if (!py::array_t<double>::check_(obj)) return false;
+  const auto a = py::reinterpret_borrow<py::array>(obj);
+  if (a.ndim() != 2 || a.shape(1) != 3 || !(a.flags() & py::array::c_style)) return false;
+  out.resize(3, a.shape(0));
+  if (out.size() > 0) std::memcpy(out.data(), a.data(), sizeof(double) * static_cast<std::size_t>(out.size()));
+  return true;
 }
 
 Eigen::Vector3d point_from_array(const py::handle& obj, const std::string& what) {

@@ -228,7 +228,6 @@ def calibrate(
     tool: ToolModel,
     grooves: dict[str, Any],
     landmarks: dict[str, Any],
-    *,
     method: str = "grooves",
     samples_per_groove: int = 10,
     orientation: str = "digitization-order",
@@ -259,6 +258,7 @@ def _calibrate_stage_times(
     method: str = "grooves",
     samples_per_groove: int = 10,
     report: str = "full",
+    repeat: int = 1,
 ) -> dict[str, float]: ...
 def _scan_csv(
     data: bytes,

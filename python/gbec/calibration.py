@@ -8,7 +8,7 @@ import numpy as np
 from numpy.typing import ArrayLike
 
 from gbec import _core
-from gbec._arrays import as_float, as_float_array, as_int, as_mapping
+from gbec._arrays import INT_MAX, as_float, as_float_array, as_int, as_mapping
 from gbec.tool import Tool
 
 CalibrationResult = _core.CalibrationResult
@@ -39,16 +39,31 @@ __all__ = [
 ]
 
 
+_FLOAT64 = np.dtype(np.float64)
+
+
 def _optional_float(value: float | None, what: str) -> float | None:
-    return None if value is None else as_float(value, what)
+    return value if value is None or type(value) is float else as_float(value, what)
 
 
-def _float_arrays(features: Mapping[str, ArrayLike], what: str) -> dict[str, np.ndarray]:
-    """``{str(name): as_float_array(points, what.format(name))}``; a float64 ndarray is passed on
-    as it is (as_float_array would return that same object) without formatting its message."""
+def _float(value: float, what: str) -> float:
+    # A float is passed on as it is; anything else goes through as_float's checks and messages.
+    return value if type(value) is float else as_float(value, what)
+
+
+def _float_arrays(features: Mapping[str, ArrayLike] | None, name: str, what: str) -> dict[str, np.ndarray]:
+    """``{str(k): as_float_array(points, what.format(k))}`` of a mapping (``{}`` for None), checked
+    by as_mapping (``name`` in its message). A float64 ndarray is passed on as it is (as_float_array
+    would return that same object) without formatting its message: the loop a recalibration runs."""
+    if features is None:
+        return {}
+    if type(features) is not dict:
+        features = as_mapping(features, name)
     out = {}
     for k, v in features.items():
-        out[str(k)] = v if type(v) is np.ndarray and v.dtype == np.float64 else as_float_array(v, what.format(k))
+        if type(k) is not str:
+            k = str(k)
+        out[k] = v if type(v) is np.ndarray and v.dtype is _FLOAT64 else as_float_array(v, what.format(k))
     return out
 
 
@@ -216,31 +231,37 @@ def calibrate(
             f"report={report!r} is for the closed-form methods (grooves, landmarks, combined); "
             "method 'refine' computes its diagnostics as part of the solve, so use report='full'"
         )
-    g = _float_arrays(as_mapping(grooves, "grooves"), "groove '{}' points")
-    lm = _float_arrays(as_mapping(landmarks, "landmarks"), "landmark '{}'")
-    spg = as_int(samples_per_groove, "samples_per_groove", 2, _core.MAX_SAMPLES_PER_GROOVE)
-    iterations = as_int(max_iterations, "max_iterations", 1)
+    g = _float_arrays(grooves, "grooves", "groove '{}' points")
+    lm = _float_arrays(landmarks, "landmarks", "landmark '{}'")
+    spg = (
+        samples_per_groove
+        if type(samples_per_groove) is int and 2 <= samples_per_groove <= _core.MAX_SAMPLES_PER_GROOVE
+        else as_int(samples_per_groove, "samples_per_groove", 2, _core.MAX_SAMPLES_PER_GROOVE)
+    )
+    iterations = max_iterations if type(max_iterations) is int and 1 <= max_iterations <= INT_MAX else as_int(
+        max_iterations, "max_iterations", 1
+    )
     init = None if initial_T_eff_marker is None else as_float_array(initial_T_eff_marker, "initial_T_eff_marker")
+    # Positionally, in _core.calibrate's order (cheaper than 17 keywords in a recalibration loop).
     return _core.calibrate(
         tool._model,
         g,
         lm,
-        method=method,
-        samples_per_groove=spg,
-        orientation=orientation,
-        robust=bool(robust),
-        loss=loss,
-        loss_scale=as_float(loss_scale, "loss_scale"),
-        sigma_mm=_optional_float(sigma_mm, "sigma_mm"),
-        outlier_threshold=as_float(outlier_threshold, "outlier_threshold"),
-        landmark_sigma_mm=_optional_float(landmark_sigma_mm, "landmark_sigma_mm"),
-        endpoint_sigma_mm=_optional_float(endpoint_sigma_mm, "endpoint_sigma_mm"),
-        initial_T_eff_marker=init,
-        observability_tolerance=as_float(observability_tolerance, "observability_tolerance"),
-        max_iterations=iterations,
-        report=report,
+        method,
+        spg,
+        orientation,
+        bool(robust),
+        loss,
+        _float(loss_scale, "loss_scale"),
+        _optional_float(sigma_mm, "sigma_mm"),
+        _float(outlier_threshold, "outlier_threshold"),
+        _optional_float(landmark_sigma_mm, "landmark_sigma_mm"),
+        _optional_float(endpoint_sigma_mm, "endpoint_sigma_mm"),
+        init,
+        _float(observability_tolerance, "observability_tolerance"),
+        iterations,
+        report,
     )
-
 
 
 def analyse_observability(
@@ -273,8 +294,8 @@ def analyse_observability(
     """
     if not isinstance(tool, Tool):
         raise TypeError(f"tool must be a gbec.Tool, got {type(tool).__name__}")
-    g = {str(k): as_float_array(v, f"groove '{k}' points") for k, v in as_mapping(grooves, "grooves").items()}
-    lm = {str(k): as_float_array(v, f"landmark '{k}'") for k, v in as_mapping(landmarks, "landmarks").items()}
+    g = _float_arrays(grooves, "grooves", "groove '{}' points")
+    lm = _float_arrays(landmarks, "landmarks", "landmark '{}'")
     return _core.analyse_observability(
         tool._model, g, lm, as_float_array(T_eff_marker, "T_eff_marker"), as_float(tolerance, "tolerance")
     )

@@ -89,8 +89,42 @@ def test_core_keyword_defaults_are_the_python_defaults(rng):
         ours = gbec.calibrate(tool, dig.grooves, dig.landmarks, method=method)
         core = gbec._core.calibrate(tool._model, dig.grooves, dig.landmarks, method=method)
         assert np.array_equal(ours.T_eff_marker, core.T_eff_marker), method
-    with pytest.raises(TypeError):
-        gbec._core.calibrate(tool._model, dig.grooves, dig.landmarks, "grooves")  # options are keywords
+    # gbec.calibrate passes its options to _core.calibrate positionally (a recalibration loop pays
+    # for every keyword matched): each option must land on the core option of its name.
+    # (One groove traced end to start, so that orientation="best-fit" differs from the default.)
+    grooves = {**dig.grooves, "G3": dig.grooves["G3"][::-1].copy()}
+    T0 = gbec.calibrate(tool, grooves, dig.landmarks).T_eff_marker
+    options = {
+        "method": "combined", "samples_per_groove": 7, "orientation": "best-fit", "robust": True,
+        "loss": "cauchy", "loss_scale": 1.5, "sigma_mm": 0.3, "outlier_threshold": 1.5,
+        "landmark_sigma_mm": 0.7, "endpoint_sigma_mm": 4.0, "initial_T_eff_marker": T0,
+        "observability_tolerance": 0.9, "max_iterations": 2, "report": "transform",
+    }
+    refine_only = {"landmark_sigma_mm", "endpoint_sigma_mm", "initial_T_eff_marker", "max_iterations"}
+    for name, value in options.items():
+        kw = {name: value, "method": "refine"} if name in refine_only else {name: value}
+        if name in ("loss", "loss_scale", "sigma_mm", "outlier_threshold"):
+            kw["robust"] = True
+        ours = gbec.calibrate(tool, grooves, dig.landmarks, **kw)
+        core = gbec._core.calibrate(tool._model, grooves, dig.landmarks, **kw)
+        default = gbec.calibrate(tool, grooves, dig.landmarks, **{k: v for k, v in kw.items() if k != name})
+        assert np.array_equal(ours.T_eff_marker, core.T_eff_marker), name
+        assert ours.report == core.report
+        if ours.report == "full":
+            assert {k: list(v) for k, v in ours.outliers.items()} == {k: list(v) for k, v in core.outliers.items()}, name
+            assert ours.observability.rank == core.observability.rank, name
+            assert (ours.refinement is None) == (core.refinement is None), name
+            if ours.refinement is not None:
+                assert ours.refinement.iterations == core.refinement.iterations, name
+        # ...and it is an option that does something here (else the check above proves nothing).
+        changed = not np.array_equal(ours.T_eff_marker, default.T_eff_marker) or ours.report != default.report
+        if ours.report == "full" and not changed:
+            changed = (
+                {k: list(v) for k, v in ours.outliers.items()} != {k: list(v) for k, v in default.outliers.items()}
+                or ours.observability.free_directions != default.observability.free_directions
+                or (ours.refinement is not None and ours.refinement.iterations != default.refinement.iterations)
+            )
+        assert changed, name
 
 
 def test_rotation_scale_mm_and_its_deprecated_alias(rng):
@@ -731,3 +765,68 @@ def test_cli_output_into_a_closed_pipe_is_not_an_error(tmp_path):
     finally:
         os.close(w)
     assert proc.returncode == 0 and proc.stderr == ""
+
+
+# -- the conversion fast path ------------------------------------------------------------------
+def test_every_layout_of_the_points_gives_the_result_of_the_fast_path():
+    # gbec.calibrate passes float64 C-contiguous (N, 3) arrays on to a memcpy; every other layout
+    # (strided, Fortran order, byte-swapped, float32, int, lists) takes the careful conversion and
+    # must give the same bits.
+    tool = example_tool("tms_holder")
+    dig, _ = simulate_digitization(tool, random_transform(np.random.default_rng(4), 150.0), np.random.default_rng(5),
+                                   points_per_groove=30, sigma_mm=0.2)
+    base = {k: np.ascontiguousarray(v, dtype=np.float64) for k, v in dig.grooves.items()}
+    ref = gbec.calibrate(tool, grooves=base)
+    layouts = {
+        "strided": lambda a: np.repeat(a, 2, axis=0)[::2],
+        "fortran": np.asfortranarray,
+        "byteswapped": lambda a: a.astype(a.dtype.newbyteorder(">")),
+        "float32-exact": lambda a: a.astype(np.float32).astype(np.float64),
+        "list": lambda a: a.tolist(),
+        "transposed-copy": lambda a: np.ascontiguousarray(a.T).T,
+        "readonly": lambda a: np.frombuffer(a.tobytes(), dtype=np.float64).reshape(a.shape),
+    }
+    for name, layout in layouts.items():
+        grooves = {k: layout(v) for k, v in base.items()}
+        expected = ref if name != "float32-exact" else gbec.calibrate(
+            tool, grooves={k: np.ascontiguousarray(v) for k, v in grooves.items()})
+        for report in ("full", "transform"):
+            got = gbec.calibrate(tool, grooves=grooves, report=report)
+            np.testing.assert_array_equal(got.T_eff_marker, expected.T_eff_marker, err_msg=name)
+            assert got.fre_mm == expected.fre_mm, name
+            core = gbec._core.calibrate(tool._model, grooves, {}, report=report)
+            np.testing.assert_array_equal(core.T_eff_marker, expected.T_eff_marker, err_msg=name)
+    # The arrays are copied: changing them afterwards does not change a result.
+    grooves = {k: v.copy() for k, v in base.items()}
+    r = gbec.calibrate(tool, grooves=grooves)
+    T = r.T_eff_marker.copy()
+    for v in grooves.values():
+        v += 100.0
+    np.testing.assert_array_equal(r.T_eff_marker, T)
+
+
+def test_the_fast_path_still_names_a_bad_groove():
+    tool = example_tool("tms_holder")
+    dig, _ = simulate_digitization(tool, np.eye(4), np.random.default_rng(1), points_per_groove=10)
+    g = dict(dig.grooves)
+    for bad, message in (
+        (np.zeros((10, 4)), r"groove 'G2' points must have shape \(N, 3\), got \(10, 4\)"),
+        (np.zeros(30), r"groove 'G2' points must have shape \(N, 3\), got \(30,\)"),
+        (np.array([[1.0, np.nan, 0.0]] * 10), r"groove 'G2'.*non-finite value \(nan\) at point 0"),
+        (np.full((10, 3), True), r"groove 'G2' points must be a real numeric array, got booleans"),
+    ):
+        g["G2"] = bad
+        for call in (lambda: gbec.calibrate(tool, grooves=g), lambda: gbec._core.calibrate(tool._model, g, {})):
+            with pytest.raises(ValueError, match=message):
+                call()
+    with pytest.raises(TypeError, match="groove names must be str, got int"):
+        gbec._core.calibrate(tool._model, {1: dig.grooves["G1"]}, {})
+    # The wrapper turns names into str (as before), and positional and keyword calls agree.
+    r = gbec.calibrate(tool, {k: v for k, v in dig.grooves.items()}, None, "grooves", 10.0)
+    assert r.num_pairs == 80
+    with pytest.raises(ValueError, match="samples_per_groove must be >= 2 and <= "):
+        gbec.calibrate(tool, dig.grooves, samples_per_groove=1)
+    with pytest.raises(ValueError, match="loss_scale must be a number, got 'x'"):
+        gbec.calibrate(tool, dig.grooves, loss_scale="x")
+    with pytest.raises(TypeError, match="grooves must be a mapping"):
+        gbec.calibrate(tool, [1, 2])
