@@ -59,7 +59,12 @@ configure_file(cmake/version.hpp.in ${CMAKE_CURRENT_BINARY_DIR}/include/gbec/ver
 file(GLOB GBEC_SOURCES CONFIGURE_DEPENDS ${CMAKE_CURRENT_SOURCE_DIR}/cpp/src/*.cpp)
 add_library(gbec STATIC ${GBEC_SOURCES})
 add_library(gbec::gbec ALIAS gbec)
-set_target_properties(gbec PROPERTIES POSITION_INDEPENDENT_CODE ON)
+# Hidden visibility: linked into a shared object (the Python extension, a robot controller's
+# plugin), the library's calls to its own functions and to its Eigen instantiations are direct
+# instead of through the PLT, and it exports nothing by accident (errors.hpp keeps the exception
+# types visible). A static library linked into an executable is not affected.
+set_target_properties(gbec PROPERTIES POSITION_INDEPENDENT_CODE ON
+  CXX_VISIBILITY_PRESET hidden VISIBILITY_INLINES_HIDDEN ON)
 target_include_directories(gbec PUBLIC
   $<BUILD_INTERFACE:${CMAKE_CURRENT_SOURCE_DIR}/cpp/include>
   $<BUILD_INTERFACE:${CMAKE_CURRENT_BINARY_DIR}/include>
