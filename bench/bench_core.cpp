@@ -121,8 +121,9 @@ int main() {
     std::printf("register_points_%d %.3f\n", n, us);
   }
 
-  // The 3×3 decompositions: Eigen's JacobiSVD (what the line fit used) and the symmetric Jacobi
-  // eigen-decomposition of a scatter matrix (what it uses now), 1000 calls each.
+  // The 3×3 decompositions, 1000 calls each: Eigen's JacobiSVD (what the line fit once used), the
+  // symmetric QL eigen-decomposition of a scatter matrix (the fallback; the registration's spread
+  // checks take its eigenvalues only) and the power iteration the line fit uses now.
   {
     const Eigen::Matrix3Xd pts = Eigen::Matrix3Xd::Random(3, 52) * 50.0;
     const Eigen::Matrix3Xd c = pts.colwise() - pts.rowwise().mean();
@@ -135,6 +136,19 @@ int main() {
                 }, 201));
     std::printf("symmetric_eigen3_x1000 %.3f\n", median_us([&] {
                   for (int i = 0; i < 1000; ++i) sink = sink + gbec::detail::symmetric_eigen3(S).vectors(0, 0);
+                }, 201));
+    std::printf("symmetric_eigenvalues3_x1000 %.3f\n", median_us([&] {
+                  for (int i = 0; i < 1000; ++i) sink = sink + gbec::detail::symmetric_eigenvalues3(S)[0];
+                }, 201));
+    // (on a groove trace's scatter: 52 points along 51 mm, 0.25 mm noise; a cube's would be refused)
+    Eigen::Matrix3Xd line(3, 52);
+    for (int j = 0; j < 52; ++j)
+      line.col(j) = Eigen::Vector3d(0.6, -0.48, 0.64) * j + Eigen::Vector3d(noise(rng), noise(rng), noise(rng));
+    const Eigen::Matrix3Xd lc = line.colwise() - line.rowwise().mean();
+    const Eigen::Matrix3d L = lc * lc.transpose();
+    if (!gbec::detail::dominant_eigen3(L).found) std::fprintf(stderr, "bench_core: the trace's scatter was refused\n");
+    std::printf("dominant_eigen3_x1000 %.3f\n", median_us([&] {
+                  for (int i = 0; i < 1000; ++i) sink = sink + gbec::detail::dominant_eigen3(L).vector[0];
                 }, 201));
   }
 

@@ -24,10 +24,12 @@ Run: make build && .venv/bin/python bench/bench_core.py   (BUILD=<dir> if not bu
 
 from __future__ import annotations
 
+import inspect
 import os
 import platform
 import subprocess
 import sys
+import time
 import timeit
 from pathlib import Path
 
@@ -97,17 +99,39 @@ def stage_medians(tool: gbec.Tool, grooves: dict, landmarks: dict, method: str, 
     return {k: float(np.median([r[k] for r in runs])) for k in ("total", *STAGES)}
 
 
-def python_breakdown(tool: gbec.Tool, dig, method: str, number: int,
-                     report: str = "full") -> tuple[float, float, dict[str, float]]:
-    """(gbec.calibrate, _core.calibrate on converted arguments, C++ stage medians), microseconds."""
+def per_call_us(fns: list, calls: int) -> list[np.ndarray]:
+    """Each call of each function timed alone (perf_counter around it), the functions taking
+    turns call by call so that all see the same machine; one array of microseconds per function."""
+    clock = time.perf_counter
+    times = [np.empty(calls) for _ in fns]
+    for i in range(calls):
+        for f, t in zip(fns, times, strict=True):
+            a = clock()
+            f()
+            t[i] = clock() - a
+    return [t * 1e6 for t in times]
+
+
+def python_breakdown(tool: gbec.Tool, dig, method: str, calls: int,
+                     report: str = "full") -> tuple[np.ndarray, np.ndarray, dict[str, float], float]:
+    """(gbec.calibrate per call, _core.calibrate per call on the same arguments (both us), the C++
+    stage medians, the C++ median of back-to-back calls inside the extension)."""
     grooves = {} if method == "landmarks" else dig.grooves
     landmarks = {} if method == "grooves" else dig.landmarks
     kw = {"grooves": grooves, "landmarks": landmarks} if method != "grooves" else {"grooves": grooves}
-    t_api = median_us(lambda: gbec.calibrate(tool, method=method, report=report, **kw), number)
     model = tool._model
-    t_core = median_us(lambda: _core.calibrate(model, grooves, landmarks, method=method, report=report), number)
-    stages = stage_medians(tool, grooves, landmarks, method, max(15 * number, 51), report)
-    return t_api, t_core, stages
+    # _core.calibrate called as gbec.calibrate calls it: every option positionally (pybind11 matches
+    # keywords by name, which would be charged to the binding), the wrapper's defaults otherwise.
+    params = inspect.signature(gbec.calibrate).parameters
+    options = [{"method": method, "report": report}.get(n, p.default) for n, p in params.items()
+               if n not in ("tool", "grooves", "landmarks")]
+    t_api, t_core = per_call_us([lambda: gbec.calibrate(tool, method=method, report=report, **kw),
+                                 lambda: _core.calibrate(model, grooves, landmarks, *options)],
+                                calls)
+    stages = stage_medians(tool, grooves, landmarks, method, max(calls // 2, 51), report)
+    back_to_back = _core._calibrate_stage_times(model, grooves, landmarks, method=method, report=report,
+                                                repeat=max(calls // 2, 51))["total"]
+    return t_api, t_core, stages, back_to_back
 
 
 def main() -> int:
@@ -139,21 +163,25 @@ def main() -> int:
         print(f"{label:<34}{c}{py_us:10.2f}{np_us:10.2f}{np_us / py_us:13.1f}x")
     print("(all three implementations agree on the transform to 1e-9)")
 
-    print("\nFrom Python, where the time goes (8 grooves x 52 points, 16 landmarks; us):")
-    print(f"{'method':<11}{'gbec.calibrate':>15}{'wrapper':>9}{'binding':>9}{'C++':>8}   "
+    print("\nFrom Python, where the time goes (8 grooves x 52 points, 16 landmarks; us per call):")
+    print(f"{'method':<11}{'gbec.calibrate':>15}{'(min)':>8}{'wrapper':>9}{'binding':>9}{'C++':>8}{'C++ b2b':>9}   "
           + "  ".join(f"{s:>12}" for s in STAGES))
     py: dict[str, float] = {}
-    for method, report, number in (("grooves", "full", 300), ("grooves", "transform", 300),
-                                   ("combined", "full", 300), ("combined", "transform", 300),
-                                   ("landmarks", "full", 300), ("refine", "full", 20)):
-        t_api, t_core, st = python_breakdown(tool, dig, method, number, report)
+    for method, report, calls in (("grooves", "full", 4000), ("grooves", "transform", 10000),
+                                  ("combined", "full", 4000), ("combined", "transform", 10000),
+                                  ("landmarks", "full", 4000), ("refine", "full", 400)):
+        t_api, t_core, st, b2b = python_breakdown(tool, dig, method, calls, report)
         label = method if report == "full" else f"{method}/tf"
-        py[f"py.{method}" if report == "full" else f"py.{method}_transform"] = t_api
-        print(f"{label:<11}{t_api:15.2f}{t_api - t_core:9.2f}{t_core - st['total']:9.2f}{st['total']:8.2f}   "
-              + "  ".join(f"{st[s]:12.2f}" for s in STAGES))
-    print("(wrapper = gbec.calibrate - _core.calibrate on the same converted arguments; binding = "
-          "_core.calibrate - the C++ time measured inside the extension; stage columns are medians; "
-          "/tf = report=\"transform\")")
+        api, core = float(np.median(t_api)), float(np.median(t_core))
+        key = f"py.{method}" if report == "full" else f"py.{method}_transform"
+        py[key], py[key + ".min"] = api, float(t_api.min())
+        print(f"{label:<11}{api:15.2f}{t_api.min():8.2f}{api - core:9.2f}{core - st['total']:9.2f}{st['total']:8.2f}"
+              f"{b2b:9.2f}   " + "  ".join(f"{st[s]:12.2f}" for s in STAGES))
+    print("(medians of single calls; gbec.calibrate and _core.calibrate take turns call by call. wrapper = "
+          "gbec.calibrate - _core.calibrate on the same arguments; binding = _core.calibrate - the C++ time "
+          "measured inside the extension, one call per Python call; C++ b2b = the same over back-to-back calls "
+          "inside the extension; stage columns are medians; /tf = report=\"transform\". This machine's "
+          "per-call jitter is large: the median can be 1.5-2x the minimum)")
 
     if cpp:
         print("\nC++ (bench_core), median us, with the median of each stage:")
@@ -164,7 +192,10 @@ def main() -> int:
                   + "  ".join(f"{cpp.get(k + '.' + s, float('nan')):12.2f}" for s in STAGES))
         if "jacobi_svd3_x1000" in cpp:
             print(f"3x3 decomposition of a scatter matrix: Eigen JacobiSVD {cpp['jacobi_svd3_x1000'] / 1000:.3f} us, "
-                  f"symmetric Jacobi eigen {cpp['symmetric_eigen3_x1000'] / 1000:.3f} us")
+                  f"symmetric QL eigen {cpp['symmetric_eigen3_x1000'] / 1000:.3f} us, "
+                  f"eigenvalues only {cpp.get('symmetric_eigenvalues3_x1000', float('nan')) / 1000:.3f} us, "
+                  f"dominant eigenvector by power iteration (the line fit's) "
+                  f"{cpp.get('dominant_eigen3_x1000', float('nan')) / 1000:.3f} us")
         print("\nTime against size (8 grooves, N points each; C++, median us):")
         print(f"{'N':>7}{'grooves':>12}{'us/point':>10}{'refine':>12}{'us/point':>10}   refine stages: "
               + "  ".join(STAGES))
@@ -178,8 +209,9 @@ def main() -> int:
     before = read_figures(Path(__file__).with_name("bench_core_baseline.txt"))
     if before:
         now = {**cpp, **py}
-        print("\nBefore (bench_core_baseline.txt) and now, median us; targets of issue 12:")
-        print(f"{'case':<42}{'before':>10}{'now':>10}{'now/before':>12}{'target':>9}")
+        print("\nBefore (bench_core_baseline.txt) and now, median us (and the minimum now); targets of issue 12"
+              " (met/missed by the median):")
+        print(f"{'case':<42}{'before':>10}{'now':>10}{'(min)':>9}{'now/before':>12}{'target':>9}")
         # The issue-12 targets are for the transform a recalibration loop asks for (report="transform");
         # the before figures are the only report there was then (the full one).
         before = {**before, "calibrate_grooves_transform_8x52": before.get("calibrate_grooves_8x52"),
@@ -196,7 +228,8 @@ def main() -> int:
             if key not in before or key not in now:
                 continue
             met = "" if target is None else f"{'<=' if now[key] <= target else '> '}{target:g}"
-            print(f"{key:<42}{before[key]:10.2f}{now[key]:10.2f}{now[key] / before[key]:11.2f}x{met:>9}")
+            low = now.get(key + ".min", float("nan"))
+            print(f"{key:<42}{before[key]:10.2f}{now[key]:10.2f}{low:9.2f}{now[key] / before[key]:11.2f}x{met:>9}")
     return 0
 
 

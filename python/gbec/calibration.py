@@ -54,10 +54,17 @@ def _float(value: float, what: str) -> float:
 def _float_arrays(features: Mapping[str, ArrayLike] | None, name: str, what: str) -> dict[str, np.ndarray]:
     """``{str(k): as_float_array(points, what.format(k))}`` of a mapping (``{}`` for None), checked
     by as_mapping (``name`` in its message). A float64 ndarray is passed on as it is (as_float_array
-    would return that same object) without formatting its message: the loop a recalibration runs."""
+    would return that same object) without formatting its message, and a dict of nothing else is
+    passed on itself: the loop a recalibration runs."""
     if features is None:
         return {}
-    if type(features) is not dict:
+    if type(features) is dict:
+        for k, v in features.items():
+            if type(k) is not str or type(v) is not np.ndarray or v.dtype is not _FLOAT64:
+                break
+        else:
+            return features  # already what the core takes (it copies the arrays before it returns)
+    else:
         features = as_mapping(features, name)
     out = {}
     for k, v in features.items():

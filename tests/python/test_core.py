@@ -111,7 +111,8 @@ def test_core_keyword_defaults_are_the_python_defaults(rng):
         assert np.array_equal(ours.T_eff_marker, core.T_eff_marker), name
         assert ours.report == core.report
         if ours.report == "full":
-            assert {k: list(v) for k, v in ours.outliers.items()} == {k: list(v) for k, v in core.outliers.items()}, name
+            flagged = {k: list(v) for k, v in ours.outliers.items()}
+            assert flagged == {k: list(v) for k, v in core.outliers.items()}, name
             assert ours.observability.rank == core.observability.rank, name
             assert (ours.refinement is None) == (core.refinement is None), name
             if ours.refinement is not None:
