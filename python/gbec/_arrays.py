@@ -36,6 +36,8 @@ def as_float_array(value: Any, what: str) -> np.ndarray:
 def as_int(value: Any, what: str, lo: int, hi: int = INT_MAX) -> int:
     """An integer in ``[lo, hi]`` (an integral float such as ``10.0`` is accepted), or a
     ValueError naming ``what``."""
+    if type(value) is int and lo <= value <= hi:
+        return value  # the usual case, before the checks below (bool is not type int)
     if isinstance(value, bool):
         raise ValueError(f"{what} must be an integer, got {value!r}")
     try:
@@ -66,6 +68,8 @@ def as_mapping(value: Any, what: str) -> Mapping:
 def as_float(value: Any, what: str) -> float:
     """A real number, or a ValueError naming ``what`` (range checks are the core's). Text,
     booleans and complex numbers are refused rather than parsed or truncated."""
+    if type(value) is float:
+        return value  # the usual case, before the checks below
     if isinstance(value, (str, bytes, bool, np.bool_, complex, np.complexfloating)):
         raise ValueError(f"{what} must be a number, got {value!r}")
     try:

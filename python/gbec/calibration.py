@@ -8,7 +8,7 @@ import numpy as np
 from numpy.typing import ArrayLike
 
 from gbec import _core
-from gbec._arrays import INT_MAX, as_float, as_float_array, as_int, as_mapping
+from gbec._arrays import as_float, as_float_array, as_int, as_mapping
 from gbec.tool import Tool
 
 CalibrationResult = _core.CalibrationResult
@@ -43,12 +43,7 @@ _FLOAT64 = np.dtype(np.float64)
 
 
 def _optional_float(value: float | None, what: str) -> float | None:
-    return value if value is None or type(value) is float else as_float(value, what)
-
-
-def _float(value: float, what: str) -> float:
-    # A float is passed on as it is; anything else goes through as_float's checks and messages.
-    return value if type(value) is float else as_float(value, what)
+    return None if value is None else as_float(value, what)
 
 
 def _float_arrays(features: Mapping[str, ArrayLike] | None, name: str, what: str) -> dict[str, np.ndarray]:
@@ -240,14 +235,8 @@ def calibrate(
         )
     g = _float_arrays(grooves, "grooves", "groove '{}' points")
     lm = _float_arrays(landmarks, "landmarks", "landmark '{}'")
-    spg = (
-        samples_per_groove
-        if type(samples_per_groove) is int and 2 <= samples_per_groove <= _core.MAX_SAMPLES_PER_GROOVE
-        else as_int(samples_per_groove, "samples_per_groove", 2, _core.MAX_SAMPLES_PER_GROOVE)
-    )
-    iterations = max_iterations if type(max_iterations) is int and 1 <= max_iterations <= INT_MAX else as_int(
-        max_iterations, "max_iterations", 1
-    )
+    spg = as_int(samples_per_groove, "samples_per_groove", 2, _core.MAX_SAMPLES_PER_GROOVE)
+    iterations = as_int(max_iterations, "max_iterations", 1)
     init = None if initial_T_eff_marker is None else as_float_array(initial_T_eff_marker, "initial_T_eff_marker")
     # Positionally, in _core.calibrate's order (cheaper than 17 keywords in a recalibration loop).
     return _core.calibrate(
@@ -259,13 +248,13 @@ def calibrate(
         orientation,
         bool(robust),
         loss,
-        _float(loss_scale, "loss_scale"),
+        as_float(loss_scale, "loss_scale"),
         _optional_float(sigma_mm, "sigma_mm"),
-        _float(outlier_threshold, "outlier_threshold"),
+        as_float(outlier_threshold, "outlier_threshold"),
         _optional_float(landmark_sigma_mm, "landmark_sigma_mm"),
         _optional_float(endpoint_sigma_mm, "endpoint_sigma_mm"),
         init,
-        _float(observability_tolerance, "observability_tolerance"),
+        as_float(observability_tolerance, "observability_tolerance"),
         iterations,
         report,
     )
