@@ -95,27 +95,55 @@ Eigen::Index checked_count(const Eigen::Matrix3Xd& points) {
   return n;
 }
 
-// One IRLS step of fit_line_robust: what fit_line(points, w) gives of the centroid, the
-// (unoriented) direction, distances_mm and sigma_mm, bit for bit (the same core and the same
-// per-point arithmetic), without its projections, summary statistics and weight check (`w` is the
-// loop's own), in buffers the loop reuses. The loop ends with a full fit_line on the last weights.
-void irls_step(const Eigen::Matrix3Xd& points, const Eigen::VectorXd& w, LineFit& step,
-               std::vector<double>& components) {
+// fit_line's pass over the points after the core: the perpendicular offsets' lengths
+// (distances_mm) and their components in a basis ⊥ the line, whose MAD is sigma_mm; with `Full`
+// also the along-line coordinates (projections_mm), rms/mean/max, and the covariance of index and
+// coordinate (returned, for the orientation). Without `Full` it is the lean IRLS step of
+// fit_line_robust, the same arithmetic for what it computes; `components` is the caller's buffer.
+template <bool Full>
+double residual_pass(const Eigen::Matrix3Xd& points, LineFit& fit, std::vector<double>& components) {
   const Eigen::Index n = points.cols();
-  fit_line_core(points, w, /*all_values=*/false, step);
-  step.distances_mm.resize(n);
+  if constexpr (Full) fit.projections_mm.resize(n);
+  fit.distances_mm.resize(n);
   components.resize(2 * static_cast<std::size_t>(n));
-  const Eigen::Matrix<double, 2, 3> basis = detail::perpendicular_basis(step.direction);
+  const Eigen::Matrix<double, 2, 3> basis = detail::perpendicular_basis(fit.direction);
+  const double mean_index = 0.5 * static_cast<double>(n - 1);
+  double order_cov = 0.0, sum = 0.0, sum_sq = 0.0, max = 0.0;
   for (Eigen::Index i = 0; i < n; ++i) {
-    const Eigen::Vector3d centred = points.col(i) - step.centroid;
-    const double t = step.direction.dot(centred);
-    const Eigen::Vector3d perpendicular = centred - step.direction * t;
-    step.distances_mm[i] = std::sqrt(perpendicular.squaredNorm());
+    const Eigen::Vector3d centred = points.col(i) - fit.centroid;
+    const double t = fit.direction.dot(centred);
+    const Eigen::Vector3d perpendicular = centred - fit.direction * t;
+    const double d2 = perpendicular.squaredNorm();
+    const double d = std::sqrt(d2);
+    fit.distances_mm[i] = d;
+    if constexpr (Full) {
+      fit.projections_mm[i] = t;
+      order_cov += (static_cast<double>(i) - mean_index) * t;
+      sum += d;
+      sum_sq += d2;
+      max = std::max(max, d);
+    }
     const Eigen::Vector2d c = basis * perpendicular;
     components[2 * static_cast<std::size_t>(i)] = std::abs(c[0]);
     components[2 * static_cast<std::size_t>(i) + 1] = std::abs(c[1]);
   }
-  step.sigma_mm = detail::robust_sigma_of_magnitudes(components);
+  if constexpr (Full) {
+    fit.rms_mm = std::sqrt(sum_sq / static_cast<double>(n));
+    fit.mean_mm = sum / static_cast<double>(n);
+    fit.max_mm = max;
+  }
+  fit.sigma_mm = detail::robust_sigma_of_magnitudes(components);
+  return order_cov;
+}
+
+// One IRLS step of fit_line_robust: what fit_line(points, w) gives of the centroid, the
+// (unoriented) direction, distances_mm and sigma_mm, bit for bit (the same core and pass),
+// without its projections, summary statistics and weight check (`w` is the loop's own), in
+// buffers the loop reuses. The loop ends with a full fit_line on the last weights.
+void irls_step(const Eigen::Matrix3Xd& points, const Eigen::VectorXd& w, LineFit& step,
+               std::vector<double>& components) {
+  fit_line_core(points, w, /*all_values=*/false, step);
+  residual_pass<false>(points, step, components);
 }
 
 }  // namespace
@@ -127,44 +155,18 @@ LineFit fit_line(const Eigen::Matrix3Xd& points, const Eigen::VectorXd& weights)
   fit.weights = detail::checked_weights(weights, n, "fit_line");
   fit_line_core(points, fit.weights, /*all_values=*/true, fit);
 
-  // One pass: the along-line coordinates, their covariance with the point index (for the
-  // orientation), the perpendicular offsets' lengths and their components in a basis ⊥ the line
-  // (for σ). Flipping the direction below negates the coordinates and leaves the offsets and
-  // the components' magnitudes as they are (the basis of −u is that of u up to sign).
-  fit.projections_mm.resize(n);
-  fit.distances_mm.resize(n);
-  const Eigen::Matrix<double, 2, 3> basis = detail::perpendicular_basis(fit.direction);
-  std::vector<double> components(2 * static_cast<std::size_t>(n));
-  const double mean_index = 0.5 * static_cast<double>(n - 1);
-  double order_cov = 0.0, sum = 0.0, sum_sq = 0.0, max = 0.0;
-  for (Eigen::Index i = 0; i < n; ++i) {
-    const Eigen::Vector3d centred = points.col(i) - fit.centroid;
-    const double t = fit.direction.dot(centred);
-    fit.projections_mm[i] = t;
-    order_cov += (static_cast<double>(i) - mean_index) * t;
-    const Eigen::Vector3d perpendicular = centred - fit.direction * t;
-    const double d2 = perpendicular.squaredNorm();
-    const double d = std::sqrt(d2);
-    fit.distances_mm[i] = d;
-    sum += d;
-    sum_sq += d2;
-    max = std::max(max, d);
-    const Eigen::Vector2d c = basis * perpendicular;
-    components[2 * static_cast<std::size_t>(i)] = std::abs(c[0]);
-    components[2 * static_cast<std::size_t>(i) + 1] = std::abs(c[1]);
-  }
+  // Flipping the direction below negates the coordinates and leaves the offsets and the
+  // components' magnitudes as they are (the basis of −u is that of u up to sign).
+  std::vector<double> components;
+  const double order_cov = residual_pass<true>(points, fit, components);
   // Orient along the point order: the coordinate must grow with the index on average (the
   // covariance of index and coordinate is not negative).
   if (order_cov < 0.0) {
     fit.direction = -fit.direction;
     fit.projections_mm = -fit.projections_mm;
   }
-  fit.rms_mm = std::sqrt(sum_sq / static_cast<double>(n));
-  fit.mean_mm = sum / static_cast<double>(n);
-  fit.max_mm = max;
   fit.t_min_mm = fit.projections_mm.minCoeff();
   fit.t_max_mm = fit.projections_mm.maxCoeff();
-  fit.sigma_mm = detail::robust_sigma_of_magnitudes(components);
   return fit;
 }
 
