@@ -10,11 +10,88 @@
 #include "checks.hpp"
 #include "line_fit_detail.hpp"
 #include "eigen3.hpp"
+#include "lanes.hpp"
 #include "perpendicular.hpp"
 #include "robust_detail.hpp"
 
 namespace gbec {
 namespace {
+
+// The passes over the points take two at a time (lanes.hpp).
+using detail::coordinate_pair;
+using detail::Lanes;
+
+// The first pass of fit_line_core: Σ wᵢ pᵢ, Σ wᵢ, max(1, the largest |coordinate|) and the
+// largest weight.
+struct WeightedSums {
+  double sx = 0.0, sy = 0.0, sz = 0.0, sw = 0.0, max_abs = 1.0, max_weight = 0.0;
+};
+
+template <typename Weights>
+WeightedSums weighted_sums(const double* p, const Weights& w, Eigen::Index n) {
+  Lanes sx = Lanes::Zero(), sy = Lanes::Zero(), sz = Lanes::Zero(), sw = Lanes::Zero();
+  Lanes m = Lanes::Ones(), wmax = Lanes::Zero();
+  Eigen::Index i = 0;
+  for (; i + 1 < n; i += 2, p += 6) {
+    const Lanes wi(w[i], w[i + 1]);
+    const Lanes x = coordinate_pair(p, 0), y = coordinate_pair(p, 1), z = coordinate_pair(p, 2);
+    sx += wi * x;
+    sy += wi * y;
+    sz += wi * z;
+    sw += wi;
+    m = m.max(x.abs()).max(y.abs()).max(z.abs());
+    wmax = wmax.max(wi);
+  }
+  if (i < n) {
+    const double wi = w[i];
+    sx[0] += wi * p[0];
+    sy[0] += wi * p[1];
+    sz[0] += wi * p[2];
+    sw[0] += wi;
+    m[0] = std::max(m[0], std::max(std::abs(p[0]), std::max(std::abs(p[1]), std::abs(p[2]))));
+    wmax[0] = std::max(wmax[0], wi);
+  }
+  // max is exact in any order; a NaN coordinate makes the sums NaN, and the caller then names it.
+  return {sx[0] + sx[1], sy[0] + sy[1], sz[0] + sz[1], sw[0] + sw[1], m.maxCoeff(), wmax.maxCoeff()};
+}
+
+// The second pass: the weighted scatter of the points about `c`, upper triangle.
+template <typename Weights>
+Eigen::Matrix3d weighted_scatter(const double* p, const Weights& w, Eigen::Index n, const Eigen::Vector3d& c) {
+  const Lanes cx = Lanes::Constant(c[0]), cy = Lanes::Constant(c[1]), cz = Lanes::Constant(c[2]);
+  Lanes xx = Lanes::Zero(), xy = Lanes::Zero(), xz = Lanes::Zero();
+  Lanes yy = Lanes::Zero(), yz = Lanes::Zero(), zz = Lanes::Zero();
+  Eigen::Index i = 0;
+  auto add = [&](const Lanes& wi, const Lanes& dx, const Lanes& dy, const Lanes& dz) {
+    const Lanes wx = wi * dx, wy = wi * dy, wz = wi * dz;
+    xx += wx * dx;
+    xy += wx * dy;
+    xz += wx * dz;
+    yy += wy * dy;
+    yz += wy * dz;
+    zz += wz * dz;
+  };
+  for (; i + 1 < n; i += 2, p += 6) {
+    add(Lanes(w[i], w[i + 1]), coordinate_pair(p, 0) - cx, coordinate_pair(p, 1) - cy, coordinate_pair(p, 2) - cz);
+  }
+  if (i < n) {
+    // The last point of an odd count, in lane 0 (lane 1 adds 0 · 0).
+    add(Lanes(w[i], 0.0), Lanes(p[0] - c[0], 0.0), Lanes(p[1] - c[1], 0.0), Lanes(p[2] - c[2], 0.0));
+  }
+  Eigen::Matrix3d s = Eigen::Matrix3d::Zero();
+  s(0, 0) = xx[0] + xx[1];
+  s(0, 1) = xy[0] + xy[1];
+  s(0, 2) = xz[0] + xz[1];
+  s(1, 1) = yy[0] + yy[1];
+  s(1, 2) = yz[0] + yz[1];
+  s(2, 2) = zz[0] + zz[1];
+  return s;
+}
+
+// The coordinate of a point along the line, d · (p − c), in the one order every pass uses.
+inline double along(const Eigen::Vector3d& d, const double* p, const Eigen::Vector3d& c) {
+  return (d[0] * (p[0] - c[0]) + d[1] * (p[1] - c[1])) + d[2] * (p[2] - c[2]);
+}
 
 // What fit_line and fit_line_extent share, the same arithmetic for both (so that their
 // centroid, direction and extent agree bit for bit): the weighted centroid, the scatter of the
@@ -29,35 +106,15 @@ template <typename Weights>
 void fit_line_core(const Eigen::Matrix3Xd& points, const Eigen::MatrixBase<Weights>& w, bool all_values,
                    LineFit& fit) {
   const Eigen::Index n = points.cols();
-  // One pass: Σ wᵢ pᵢ, Σ wᵢ and the largest |coordinate|. A NaN or infinity makes a sum
-  // non-finite (0 · ∞ is NaN too), so only then, or past the bound, does require_finite look
-  // for the point to name.
-  const double* p = points.data();
-  double sx = 0.0, sy = 0.0, sz = 0.0, sw = 0.0, max_abs = 1.0;
-  for (Eigen::Index i = 0; i < n; ++i, p += 3) {
-    const double wi = w[i];
-    sx += wi * p[0];
-    sy += wi * p[1];
-    sz += wi * p[2];
-    sw += wi;
-    max_abs = std::max(max_abs, std::max(std::abs(p[0]), std::max(std::abs(p[1]), std::abs(p[2]))));
-  }
-  if (!(std::isfinite(sx + sy + sz) && max_abs <= detail::kMaxCoordinateMm)) {
+  // A NaN or infinity makes a sum non-finite (0 · ∞ is NaN too), so only then, or past the
+  // bound, does require_finite look for the point to name.
+  const WeightedSums sums = weighted_sums(points.data(), w.derived(), n);
+  const double max_abs = sums.max_abs;
+  if (!(std::isfinite(sums.sx + sums.sy + sums.sz) && max_abs <= detail::kMaxCoordinateMm)) {
     detail::require_finite(points, "fit_line: points");
   }
-  fit.centroid = Eigen::Vector3d(sx, sy, sz) / sw;
-  // Weighted scatter of the centred points, upper triangle, in one pass.
-  Eigen::Matrix3d scatter = Eigen::Matrix3d::Zero();
-  for (Eigen::Index i = 0; i < n; ++i) {
-    const Eigen::Vector3d c = points.col(i) - fit.centroid;
-    const Eigen::Vector3d wc = w[i] * c;
-    scatter(0, 0) += wc[0] * c[0];
-    scatter(0, 1) += wc[0] * c[1];
-    scatter(0, 2) += wc[0] * c[2];
-    scatter(1, 1) += wc[1] * c[1];
-    scatter(1, 2) += wc[1] * c[2];
-    scatter(2, 2) += wc[2] * c[2];
-  }
+  fit.centroid = Eigen::Vector3d(sums.sx, sums.sy, sums.sz) / sums.sw;
+  const Eigen::Matrix3d scatter = weighted_scatter(points.data(), w.derived(), n, fit.centroid);
   const Eigen::Matrix3d full = scatter.selfadjointView<Eigen::Upper>();
   const detail::DominantEigen3 dominant = detail::dominant_eigen3(full);
   double largest = 0.0;
@@ -74,7 +131,7 @@ void fit_line_core(const Eigen::Matrix3Xd& points, const Eigen::MatrixBase<Weigh
   if (!all_values) fit.singular_values_mm = Eigen::Vector3d(std::sqrt(std::max(largest, 0.0)), 0.0, 0.0);
   // Relative to the largest weight, so that scaling all weights (e.g. tiny IRLS weights) does not
   // turn a line into "coincident points". The same λ₁ for both callers, so they agree on it.
-  const double scale = max_abs * std::sqrt(w.maxCoeff());
+  const double scale = max_abs * std::sqrt(sums.max_weight);
   if (!(std::sqrt(std::max(largest, 0.0)) > 1e-12 * scale)) {
     throw DegenerateGeometryError(
         "fit_line: all " + std::to_string(n) +
@@ -108,17 +165,19 @@ double residual_pass(const Eigen::Matrix3Xd& points, LineFit& fit, std::vector<d
   components.resize(2 * static_cast<std::size_t>(n));
   const Eigen::Matrix<double, 2, 3> basis = detail::perpendicular_basis(fit.direction);
   const double mean_index = 0.5 * static_cast<double>(n - 1);
-  double order_cov = 0.0, sum = 0.0, sum_sq = 0.0, max = 0.0;
+  // The order covariance by lanes (even / odd index), as fit_line_extent sums it.
+  double order_cov[2] = {0.0, 0.0};
+  double sum = 0.0, sum_sq = 0.0, max = 0.0;
   for (Eigen::Index i = 0; i < n; ++i) {
     const Eigen::Vector3d centred = points.col(i) - fit.centroid;
-    const double t = fit.direction.dot(centred);
+    const double t = along(fit.direction, points.col(i).data(), fit.centroid);
     const Eigen::Vector3d perpendicular = centred - fit.direction * t;
     const double d2 = perpendicular.squaredNorm();
     const double d = std::sqrt(d2);
     fit.distances_mm[i] = d;
     if constexpr (Full) {
       fit.projections_mm[i] = t;
-      order_cov += (static_cast<double>(i) - mean_index) * t;
+      order_cov[i & 1] += (static_cast<double>(i) - mean_index) * t;
       sum += d;
       sum_sq += d2;
       max = std::max(max, d);
@@ -133,7 +192,7 @@ double residual_pass(const Eigen::Matrix3Xd& points, LineFit& fit, std::vector<d
     fit.max_mm = max;
   }
   fit.sigma_mm = detail::robust_sigma_of_magnitudes(components);
-  return order_cov;
+  return order_cov[0] + order_cov[1];
 }
 
 // One IRLS step of fit_line_robust: what fit_line(points, w) gives of the centroid, the
@@ -243,18 +302,34 @@ LineFit detail::fit_line_extent(const Eigen::Matrix3Xd& points) {
   if (ones.size() < n) ones = Eigen::VectorXd::Ones(n);
   LineFit fit;
   fit_line_core(points, ones.head(n), /*all_values=*/false, fit);
-  // One pass: the along-line coordinates' extremes and their covariance with the point index
-  // (the orientation, as in fit_line).
+  // One pass, two points at a time (lanes as in fit_line_core): the along-line coordinates'
+  // extremes and their covariance with the point index (the orientation, as in fit_line).
   const double mean_index = 0.5 * static_cast<double>(n - 1);
-  double order_cov = 0.0;
-  double lo = std::numeric_limits<double>::infinity(), hi = -lo;
-  for (Eigen::Index i = 0; i < n; ++i) {
-    const Eigen::Vector3d centred = points.col(i) - fit.centroid;
-    const double t = fit.direction.dot(centred);
-    order_cov += (static_cast<double>(i) - mean_index) * t;
+  const Eigen::Vector3d& c = fit.centroid;
+  const Eigen::Vector3d& d = fit.direction;
+  const Lanes cx = Lanes::Constant(c[0]), cy = Lanes::Constant(c[1]), cz = Lanes::Constant(c[2]);
+  const Lanes dx = Lanes::Constant(d[0]), dy = Lanes::Constant(d[1]), dz = Lanes::Constant(d[2]);
+  Lanes cov = Lanes::Zero(), low = Lanes::Constant(std::numeric_limits<double>::infinity()), high = -low;
+  Lanes offset(-mean_index, 1.0 - mean_index);  // i − mean_index, exact (half-integers)
+  const double* p = points.data();
+  Eigen::Index i = 0;
+  for (; i + 1 < n; i += 2, p += 6, offset += 2.0) {
+    // along(): the same operations in the same order, per lane.
+    const Lanes t = (dx * (coordinate_pair(p, 0) - cx) + dy * (coordinate_pair(p, 1) - cy)) +
+                    dz * (coordinate_pair(p, 2) - cz);
+    cov += offset * t;
+    low = low.min(t);
+    high = high.max(t);
+  }
+  double order_cov0 = cov[0];
+  double lo = low.minCoeff(), hi = high.maxCoeff();
+  if (i < n) {
+    const double t = along(d, p, c);
+    order_cov0 += (static_cast<double>(i) - mean_index) * t;
     lo = std::min(lo, t);
     hi = std::max(hi, t);
   }
+  const double order_cov = order_cov0 + cov[1];
   // Negation is exact: the flipped extremes are fit_line's min/max of the negated coordinates.
   if (order_cov < 0.0) {
     fit.direction = -fit.direction;

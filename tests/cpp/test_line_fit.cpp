@@ -74,8 +74,12 @@ TEST(DominantEigen, MatchesTheQlSolverWhereSeparatedAndRefusesElsewhere) {
     const Eigen::Matrix3d A = Q * Eigen::Vector3d(scale, scale * r2, scale * r3).asDiagonal() * Q.transpose();
     const Eigen::Matrix3d S = 0.5 * (A + A.transpose());
     const gbec::detail::DominantEigen3 d = gbec::detail::dominant_eigen3(S);
-    if (r2 <= 0.02) ASSERT_TRUE(d.found) << "trial " << trial;
-    if (r2 + r3 > 0.55) ASSERT_FALSE(d.found) << "trial " << trial;
+    if (r2 <= 0.02) {
+      ASSERT_TRUE(d.found) << "trial " << trial;
+    }
+    if (r2 + r3 > 0.55) {
+      ASSERT_FALSE(d.found) << "trial " << trial;
+    }
     if (!d.found) continue;
     ++found;
     const Eigen::SelfAdjointEigenSolver<Eigen::Matrix3d> ql(S);
@@ -108,8 +112,10 @@ TEST(LineFit, LeanExtentFitMatchesFitLineOnLinesDiscsAndBalls) {
   std::normal_distribution<double> n(0.0, 1.0);
   for (int shape = 0; shape < 3; ++shape) {
     for (int trial = 0; trial < 200; ++trial) {
-      Eigen::Matrix3Xd p(3, 40);
-      for (int j = 0; j < 40; ++j) {
+      // Odd and even counts: the passes take points two at a time, the last of an odd count alone.
+      const int count = 3 + trial % 40;
+      Eigen::Matrix3Xd p(3, count);
+      for (int j = 0; j < count; ++j) {
         const Eigen::Vector3d e(n(rng), n(rng), n(rng));
         const Eigen::Vector3d along = shape == 0 ? Eigen::Vector3d(30.0 * e[0], 0.2 * e[1], 0.2 * e[2])
                                       : shape == 1 ? Eigen::Vector3d(20.0 * e[0], 20.0 * e[1], 0.1 * e[2])
