@@ -6,6 +6,7 @@
 
 #include "checks.hpp"
 #include "eigen3.hpp"
+#include "lanes.hpp"
 
 namespace gbec {
 namespace {
@@ -28,14 +29,143 @@ Eigen::Vector3d check_spread(const Eigen::Matrix3d& scatter, double sqrt_w_max, 
   return sv;
 }
 
-void add_upper(Eigen::Matrix3d& m, double w, const Eigen::Vector3d& a) {
-  const Eigen::Vector3d wa = w * a;
-  m(0, 0) += wa[0] * a[0];
-  m(0, 1) += wa[0] * a[1];
-  m(0, 2) += wa[0] * a[2];
-  m(1, 1) += wa[1] * a[1];
-  m(1, 2) += wa[1] * a[2];
-  m(2, 2) += wa[2] * a[2];
+using detail::coordinate_pair;
+using detail::Lanes;
+
+// Σ pᵢ of 3 × N points (lanes.hpp order) and their largest |coordinate|, in one pass.
+struct PointSums {
+  Eigen::Vector3d sum;
+  double max_abs;
+};
+
+PointSums point_sums(const Eigen::Matrix3Xd& points) {
+  const Eigen::Index n = points.cols();
+  const double* p = points.data();
+  Lanes sx = Lanes::Zero(), sy = Lanes::Zero(), sz = Lanes::Zero(), m = Lanes::Zero();
+  Eigen::Index i = 0;
+  for (; i + 1 < n; i += 2, p += 6) {
+    const Lanes x = coordinate_pair(p, 0), y = coordinate_pair(p, 1), z = coordinate_pair(p, 2);
+    sx += x;
+    sy += y;
+    sz += z;
+    m = m.max(x.abs()).max(y.abs()).max(z.abs());
+  }
+  if (i < n) {
+    sx[0] += p[0];
+    sy[0] += p[1];
+    sz[0] += p[2];
+    m[0] = std::max(m[0], std::max(std::abs(p[0]), std::max(std::abs(p[1]), std::abs(p[2]))));
+  }
+  return {Eigen::Vector3d(sx[0] + sx[1], sy[0] + sy[1], sz[0] + sz[1]), m.maxCoeff()};
+}
+
+// The upper triangle of Σ wᵢ aᵢ aᵢᵀ, by lanes.
+struct UpperLanes {
+  Lanes xx = Lanes::Zero(), xy = Lanes::Zero(), xz = Lanes::Zero();
+  Lanes yy = Lanes::Zero(), yz = Lanes::Zero(), zz = Lanes::Zero();
+  Eigen::Matrix3d sum() const {
+    Eigen::Matrix3d s = Eigen::Matrix3d::Zero();
+    s(0, 0) = xx[0] + xx[1];
+    s(0, 1) = xy[0] + xy[1];
+    s(0, 2) = xz[0] + xz[1];
+    s(1, 1) = yy[0] + yy[1];
+    s(1, 2) = yz[0] + yz[1];
+    s(2, 2) = zz[0] + zz[1];
+    return s;
+  }
+};
+
+// One pass over the centred pairs (lanes): the scatter of each side (the spread checks) and the
+// cross-covariance H = Σ wᵢ sᵢ qᵢᵀ. `w` null: unit weights.
+struct Moments {
+  Eigen::Matrix3d scatter_source, scatter_target, H;
+};
+
+Moments centred_moments(const Eigen::Matrix3Xd& source, const Eigen::Matrix3Xd& target, const double* w,
+                        const Eigen::Vector3d& source_mean, const Eigen::Vector3d& target_mean) {
+  const Eigen::Index n = source.cols();
+  UpperLanes ss, qq;
+  Lanes h[3][3];
+  for (auto& row : h) {
+    for (Lanes& e : row) e = Lanes::Zero();
+  }
+  auto add = [&](const Lanes& wi, const Lanes (&s)[3], const Lanes (&q)[3]) {
+    const Lanes ws[3] = {wi * s[0], wi * s[1], wi * s[2]};
+    const Lanes wq[3] = {wi * q[0], wi * q[1], wi * q[2]};
+    ss.xx += ws[0] * s[0];
+    ss.xy += ws[0] * s[1];
+    ss.xz += ws[0] * s[2];
+    ss.yy += ws[1] * s[1];
+    ss.yz += ws[1] * s[2];
+    ss.zz += ws[2] * s[2];
+    qq.xx += wq[0] * q[0];
+    qq.xy += wq[0] * q[1];
+    qq.xz += wq[0] * q[2];
+    qq.yy += wq[1] * q[1];
+    qq.yz += wq[1] * q[2];
+    qq.zz += wq[2] * q[2];
+    for (int r = 0; r < 3; ++r) {
+      for (int c = 0; c < 3; ++c) h[r][c] += ws[r] * q[c];
+    }
+  };
+  const double* ps = source.data();
+  const double* pq = target.data();
+  Eigen::Index i = 0;
+  for (; i + 1 < n; i += 2, ps += 6, pq += 6) {
+    const Lanes s[3] = {coordinate_pair(ps, 0) - source_mean[0], coordinate_pair(ps, 1) - source_mean[1],
+                        coordinate_pair(ps, 2) - source_mean[2]};
+    const Lanes q[3] = {coordinate_pair(pq, 0) - target_mean[0], coordinate_pair(pq, 1) - target_mean[1],
+                        coordinate_pair(pq, 2) - target_mean[2]};
+    add(w ? Lanes(w[i], w[i + 1]) : Lanes::Ones(), s, q);
+  }
+  if (i < n) {
+    // The last pair of an odd count, in lane 0 (lane 1 adds 0 · 0).
+    const Lanes s[3] = {Lanes(ps[0] - source_mean[0], 0.0), Lanes(ps[1] - source_mean[1], 0.0),
+                        Lanes(ps[2] - source_mean[2], 0.0)};
+    const Lanes q[3] = {Lanes(pq[0] - target_mean[0], 0.0), Lanes(pq[1] - target_mean[1], 0.0),
+                        Lanes(pq[2] - target_mean[2], 0.0)};
+    add(Lanes(w ? w[i] : 1.0, 0.0), s, q);
+  }
+  Moments m{ss.sum(), qq.sum(), Eigen::Matrix3d()};
+  for (int r = 0; r < 3; ++r) {
+    for (int c = 0; c < 3; ++c) m.H(r, c) = h[r][c][0] + h[r][c][1];
+  }
+  return m;
+}
+
+// The residuals |T sᵢ − qᵢ| into `residuals` and Σ wᵢ rᵢ², by lanes.
+double residual_pass(const Eigen::Matrix3Xd& source, const Eigen::Matrix3Xd& target, const double* w,
+                     const Eigen::Isometry3d& T, Eigen::VectorXd& residuals) {
+  const Eigen::Index n = source.cols();
+  residuals.resize(n);
+  const Eigen::Matrix3d R = T.linear();
+  const Eigen::Vector3d t = T.translation();
+  auto residual = [&](const Lanes& x, const Lanes& y, const Lanes& z, const Lanes& qx, const Lanes& qy,
+                      const Lanes& qz) {
+    const Lanes ex = ((R(0, 0) * x + R(0, 1) * y) + R(0, 2) * z + t[0]) - qx;
+    const Lanes ey = ((R(1, 0) * x + R(1, 1) * y) + R(1, 2) * z + t[1]) - qy;
+    const Lanes ez = ((R(2, 0) * x + R(2, 1) * y) + R(2, 2) * z + t[2]) - qz;
+    return Lanes(((ex * ex + ey * ey) + ez * ez).sqrt());
+  };
+  const double* ps = source.data();
+  const double* pq = target.data();
+  Lanes ss = Lanes::Zero();
+  Eigen::Index i = 0;
+  for (; i + 1 < n; i += 2, ps += 6, pq += 6) {
+    const Lanes r = residual(coordinate_pair(ps, 0), coordinate_pair(ps, 1), coordinate_pair(ps, 2),
+                             coordinate_pair(pq, 0), coordinate_pair(pq, 1), coordinate_pair(pq, 2));
+    residuals[i] = r[0];
+    residuals[i + 1] = r[1];
+    ss += (w ? Lanes(w[i], w[i + 1]) : Lanes::Ones()) * r * r;
+  }
+  double ss0 = ss[0];
+  if (i < n) {
+    const Lanes r = residual(Lanes::Constant(ps[0]), Lanes::Constant(ps[1]), Lanes::Constant(ps[2]),
+                             Lanes::Constant(pq[0]), Lanes::Constant(pq[1]), Lanes::Constant(pq[2]));
+    residuals[i] = r[0];
+    ss0 += (w ? w[i] : 1.0) * r[0] * r[0];
+  }
+  return ss0 + ss[1];
 }
 
 }  // namespace
@@ -54,33 +184,38 @@ RegistrationResult register_points(const Eigen::Matrix3Xd& source, const Eigen::
     os << "register_points: needs at least 3 point pairs, got " << n;
     throw std::invalid_argument(os.str());
   }
-  detail::require_finite(source, "register_points: source");
-  detail::require_finite(target, "register_points: target");
-  // Unweighted (the calibration's case): no weight vector at all.
+  // Unweighted (the calibration's case): no weight vector at all, and the finiteness check and
+  // the sums of the means in one pass per side (require_finite names a bad point).
   const bool unit = weights.size() == 0;
-  const Eigen::VectorXd w = unit ? Eigen::VectorXd() : detail::checked_weights(weights, n, "register_points");
-  auto weight = [&](Eigen::Index i) { return unit ? 1.0 : w[i]; };
-  const double w_sum = unit ? static_cast<double>(n) : w.sum();
-
-  const Eigen::Vector3d source_mean = (unit ? Eigen::Vector3d(source.rowwise().sum()) : Eigen::Vector3d(source * w)) / w_sum;
-  const Eigen::Vector3d target_mean = (unit ? Eigen::Vector3d(target.rowwise().sum()) : Eigen::Vector3d(target * w)) / w_sum;
-  // One pass: the two scatter matrices (spread checks) and the cross-covariance
-  // H = Σ w_i s_i q_iᵀ of the centred points.
-  Eigen::Matrix3d scatter_s = Eigen::Matrix3d::Zero(), scatter_q = Eigen::Matrix3d::Zero();
-  Eigen::Matrix3d H = Eigen::Matrix3d::Zero();
-  for (Eigen::Index i = 0; i < n; ++i) {
-    const double wi = weight(i);
-    const Eigen::Vector3d s = source.col(i) - source_mean;
-    const Eigen::Vector3d q = target.col(i) - target_mean;
-    add_upper(scatter_s, wi, s);
-    add_upper(scatter_q, wi, q);
-    H.noalias() += (wi * s) * q.transpose();
+  Eigen::Vector3d source_mean, target_mean;
+  Eigen::VectorXd w;
+  double w_sum = static_cast<double>(n);
+  if (unit) {
+    const PointSums s = point_sums(source), q = point_sums(target);
+    if (!(s.sum.allFinite() && s.max_abs <= detail::kMaxCoordinateMm)) {
+      detail::require_finite(source, "register_points: source");
+    }
+    if (!(q.sum.allFinite() && q.max_abs <= detail::kMaxCoordinateMm)) {
+      detail::require_finite(target, "register_points: target");
+    }
+    source_mean = s.sum / w_sum;
+    target_mean = q.sum / w_sum;
+  } else {
+    detail::require_finite(source, "register_points: source");
+    detail::require_finite(target, "register_points: target");
+    w = detail::checked_weights(weights, n, "register_points");
+    w_sum = w.sum();
+    source_mean = source * w / w_sum;
+    target_mean = target * w / w_sum;
   }
+  const double* wp = unit ? nullptr : w.data();
+  const Moments moments = centred_moments(source, target, wp, source_mean, target_mean);
   const double sqrt_w_max = unit ? 1.0 : std::sqrt(w.maxCoeff());
 
   RegistrationResult result;
-  result.source_singular_values_mm = check_spread(scatter_s, sqrt_w_max, "source", options);
-  check_spread(scatter_q, sqrt_w_max, "target", options);
+  result.source_singular_values_mm = check_spread(moments.scatter_source, sqrt_w_max, "source", options);
+  check_spread(moments.scatter_target, sqrt_w_max, "target", options);
+  const Eigen::Matrix3d& H = moments.H;
 
   // H = U Σ Vᵀ; R = V diag(1, 1, det(V Uᵀ)) Uᵀ. That is nearest_rotation(Hᵀ), but from the SVD of
   // H itself: the SVD of the transpose rounds differently, and the refinement started from this
@@ -92,13 +227,7 @@ RegistrationResult register_points(const Eigen::Matrix3Xd& source, const Eigen::
 
   result.T_target_source.linear() = R;
   result.T_target_source.translation() = target_mean - R * source_mean;
-  result.residuals_mm.resize(n);
-  double ss = 0.0;
-  for (Eigen::Index i = 0; i < n; ++i) {
-    const double r = (result.T_target_source * Eigen::Vector3d(source.col(i)) - target.col(i)).norm();
-    result.residuals_mm[i] = r;
-    ss += weight(i) * r * r;
-  }
+  const double ss = residual_pass(source, target, wp, result.T_target_source, result.residuals_mm);
   result.fre_mm = std::sqrt(ss / w_sum);
   return result;
 }

@@ -3,6 +3,9 @@
 #include <gtest/gtest.h>
 
 #include <Eigen/Eigenvalues>
+#include <Eigen/SVD>
+#include <cmath>
+#include <string>
 #include <limits>
 
 #include "test_support.hpp"
@@ -22,6 +25,86 @@ TEST(Registration, RecoversRandomRigidTransformsExactly) {
     EXPECT_LT(r.fre_mm, 1e-9);
     EXPECT_EQ(r.residuals_mm.size(), n);
     EXPECT_NEAR(r.T_target_source.linear().determinant(), 1.0, 1e-12);
+  }
+}
+
+// Against Arun's method written out plainly (one pair at a time, Eigen's SVD of the
+// cross-covariance), on noisy pairs of every count from 3 to 42, weighted and not: exact data
+// would not notice a pair left out of a sum (the rest still give the exact transform).
+TEST(Registration, MatchesAPlainArunOnNoisyPairsOfEveryCount) {
+  std::mt19937 rng(11);
+  std::normal_distribution<double> noise(0.0, 0.3);
+  std::uniform_real_distribution<double> weight(0.1, 2.0);
+  for (int trial = 0; trial < 160; ++trial) {
+    const int n = 3 + trial % 40;
+    const bool weighted = trial >= 80;
+    const Eigen::Isometry3d T = gbec::test::random_transform(rng);
+    const Eigen::Matrix3Xd src = gbec::test::random_points(rng, n);
+    Eigen::Matrix3Xd dst = T * src;
+    for (int j = 0; j < n; ++j) dst.col(j) += Eigen::Vector3d(noise(rng), noise(rng), noise(rng));
+    Eigen::VectorXd w = Eigen::VectorXd::Ones(n);
+    if (weighted) {
+      for (int j = 0; j < n; ++j) w[j] = weight(rng);
+    }
+    double w_sum = 0.0;
+    Eigen::Vector3d ms = Eigen::Vector3d::Zero(), mq = Eigen::Vector3d::Zero();
+    for (int j = 0; j < n; ++j) {
+      w_sum += w[j];
+      ms += w[j] * src.col(j);
+      mq += w[j] * dst.col(j);
+    }
+    ms /= w_sum;
+    mq /= w_sum;
+    Eigen::Matrix3d H = Eigen::Matrix3d::Zero();
+    for (int j = 0; j < n; ++j) H += w[j] * (src.col(j) - ms) * (dst.col(j) - mq).transpose();
+    const Eigen::JacobiSVD<Eigen::Matrix3d> svd(H, Eigen::ComputeFullU | Eigen::ComputeFullV);
+    Eigen::Matrix3d D = Eigen::Matrix3d::Identity();
+    D(2, 2) = (svd.matrixV() * svd.matrixU().transpose()).determinant() < 0.0 ? -1.0 : 1.0;
+    const Eigen::Matrix3d R = svd.matrixV() * D * svd.matrixU().transpose();
+    const Eigen::Vector3d t = mq - R * ms;
+    double ss = 0.0;
+    Eigen::VectorXd residuals(n);
+    for (int j = 0; j < n; ++j) {
+      residuals[j] = (R * src.col(j) + t - dst.col(j)).norm();
+      ss += w[j] * residuals[j] * residuals[j];
+    }
+    const auto r = weighted ? register_points(src, dst, w) : register_points(src, dst);
+    EXPECT_LT((r.T_target_source.linear() - R).cwiseAbs().maxCoeff(), 1e-12) << "trial " << trial << ", n " << n;
+    EXPECT_LT((r.T_target_source.translation() - t).cwiseAbs().maxCoeff(), 1e-10) << "trial " << trial;
+    ASSERT_EQ(r.residuals_mm.size(), n);
+    EXPECT_LT((r.residuals_mm - residuals).cwiseAbs().maxCoeff(), 1e-10) << "trial " << trial;
+    EXPECT_NEAR(r.fre_mm, std::sqrt(ss / w_sum), 1e-12) << "trial " << trial;
+    // The source's singular values are those of its weighted, centred points (compared as their
+    // squares, the scatter's eigenvalues: with 3 points the third is rounding, and so its root).
+    Eigen::Matrix3d S = Eigen::Matrix3d::Zero();
+    for (int j = 0; j < n; ++j) S += w[j] * (src.col(j) - ms) * (src.col(j) - ms).transpose();
+    const Eigen::Vector3d eig = Eigen::SelfAdjointEigenSolver<Eigen::Matrix3d>(S).eigenvalues().reverse();
+    EXPECT_LT((r.source_singular_values_mm.cwiseAbs2() - eig).cwiseAbs().maxCoeff(), 1e-12 * eig[0])
+        << "trial " << trial;
+    if (!weighted) {
+      // Unit weights given explicitly take the weighted branch: the same answer to rounding.
+      const auto ones = register_points(src, dst, Eigen::VectorXd::Ones(n));
+      EXPECT_LT((ones.T_target_source.matrix() - r.T_target_source.matrix()).cwiseAbs().maxCoeff(), 1e-10);
+    }
+  }
+}
+
+// A non-finite coordinate is found wherever it is, the last point of an odd count included.
+TEST(Registration, NamesANonFinitePointAtEveryPosition) {
+  std::mt19937 rng(12);
+  for (const int n : {3, 4, 7}) {
+    const Eigen::Matrix3Xd p = gbec::test::random_points(rng, n);
+    for (int j = 0; j < n; ++j) {
+      for (int side = 0; side < 2; ++side) {
+        Eigen::Matrix3Xd bad = p;
+        bad(j % 3, j) = side ? std::numeric_limits<double>::infinity() : std::numeric_limits<double>::quiet_NaN();
+        gbec::test::expect_error<std::invalid_argument>(
+            [&] { side ? register_points(p, bad) : register_points(bad, p); },
+            std::string(side ? "target" : "source") + " contains a non-finite value");
+        gbec::test::expect_error<std::invalid_argument>(
+            [&] { side ? register_points(p, bad) : register_points(bad, p); }, "at point " + std::to_string(j));
+      }
+    }
   }
 }
 
