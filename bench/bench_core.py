@@ -5,7 +5,8 @@
    by `make build` as build/py/bench_core), and as a plain numpy implementation of the same
    method; all three must agree on the result.
 2. Every calibrate method from Python, split into the Python wrapper (gbec.calibrate's argument
-   checks), the binding (_core.calibrate: numpy -> Eigen conversion, options, the result object)
+   checks), the binding (_core._calibrate_float64, what gbec.calibrate calls on dicts of float64
+   arrays: numpy -> Eigen copy, options, the result object)
    and the C++ stages (fit features / pair / register / refine / report, timed inside the
    extension by _core._calibrate_stage_times on the same data).
 3. The C++ figures of bench_core: each method with its stage breakdown and minimum, the 3x3
@@ -120,13 +121,15 @@ def python_breakdown(tool: gbec.Tool, dig, method: str, calls: int,
     landmarks = {} if method == "grooves" else dig.landmarks
     kw = {"grooves": grooves, "landmarks": landmarks} if method != "grooves" else {"grooves": grooves}
     model = tool._model
-    # _core.calibrate called as gbec.calibrate calls it: every option positionally (pybind11 matches
-    # keywords by name, which would be charged to the binding), the wrapper's defaults otherwise.
+    # The core called as gbec.calibrate calls it on float64 dicts: _core._calibrate_float64 with every
+    # option positionally (pybind11 matches keywords by name, which would be charged to the
+    # binding), the wrapper's defaults otherwise.
     params = inspect.signature(gbec.calibrate).parameters
     options = [{"method": method, "report": report}.get(n, p.default) for n, p in params.items()
                if n not in ("tool", "grooves", "landmarks")]
+    assert _core._calibrate_float64(model, grooves, landmarks, *options) is not None  # the fast path applies
     t_api, t_core = per_call_us([lambda: gbec.calibrate(tool, method=method, report=report, **kw),
-                                 lambda: _core.calibrate(model, grooves, landmarks, *options)],
+                                 lambda: _core._calibrate_float64(model, grooves, landmarks, *options)],
                                 calls)
     stages = stage_medians(tool, grooves, landmarks, method, max(calls // 2, 51), report)
     back_to_back = _core._calibrate_stage_times(model, grooves, landmarks, method=method, report=report,
@@ -177,8 +180,9 @@ def main() -> int:
         py[key], py[key + ".min"] = api, float(t_api.min())
         print(f"{label:<11}{api:15.2f}{t_api.min():8.2f}{api - core:9.2f}{core - st['total']:9.2f}{st['total']:8.2f}"
               f"{b2b:9.2f}   " + "  ".join(f"{st[s]:12.2f}" for s in STAGES))
-    print("(medians of single calls; gbec.calibrate and _core.calibrate take turns call by call. wrapper = "
-          "gbec.calibrate - _core.calibrate on the same arguments; binding = _core.calibrate - the C++ time "
+    print("(medians of single calls; gbec.calibrate and _core._calibrate_float64 take turns call by call. "
+          "wrapper = gbec.calibrate - _core._calibrate_float64 on the same arguments; binding = "
+          "_core._calibrate_float64 - the C++ time "
           "measured inside the extension, one call per Python call; C++ b2b = the same over back-to-back calls "
           "inside the extension; stage columns are medians; /tf = report=\"transform\". This machine's "
           "per-call jitter is large: the median can be 1.5-2x the minimum)")

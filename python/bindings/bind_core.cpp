@@ -9,6 +9,7 @@
 
 #include <algorithm>
 #include <chrono>
+#include <optional>
 
 #include "calibration_detail.hpp"
 
@@ -40,19 +41,25 @@ py::array_t<int> indices_to_array(const std::vector<int>& v) {
   return a;
 }
 
-// The names of a feature mapping (the Python wrapper gives a dict with str keys).
+// The names of a feature mapping (the Python wrapper gives a dict with str keys), read straight
+// from the str's UTF-8 (pybind11's caster copies it once more).
 std::string feature_name(const py::handle& key, const char* what) {
   if (!PyUnicode_Check(key.ptr())) {
     throw py::type_error(std::string(what) + " names must be str, got " + std::string(py::str(py::type::handle_of(key).attr("__name__"))));
   }
-  return key.cast<std::string>();
+  Py_ssize_t size = 0;
+  const char* utf8 = PyUnicode_AsUTF8AndSize(key.ptr(), &size);
+  if (utf8 == nullptr) throw py::error_already_set();  // e.g. a lone surrogate
+  return std::string(utf8, static_cast<std::size_t>(size));
 }
 
 Digitization digitization_from(const py::dict& grooves, const py::dict& landmarks) {
   Digitization d;
   for (const auto& [key, p] : grooves) {
-    std::string n = feature_name(key, "groove");
-    Eigen::Matrix3Xd& points = d.grooves[n];
+    const std::string n = feature_name(key, "groove");
+    // The dict's keys are distinct, so each name is new: insert at the end hint without a lookup
+    // when the names come sorted (the tool's G1, G2, ...), else where they belong.
+    Eigen::Matrix3Xd& points = d.grooves.try_emplace(d.grooves.end(), n)->second;
     // A float64 (N, 3) C-contiguous array (what gbec.calibrate passes on) is copied as it is;
     // anything else goes the careful way, whose messages name the groove.
     if (!points_from_float64(p, points)) points = points_from_array(p, "groove '" + n + "' points");
@@ -60,6 +67,25 @@ Digitization digitization_from(const py::dict& grooves, const py::dict& landmark
   for (const auto& [key, p] : landmarks) {
     const std::string n = feature_name(key, "landmark");
     d.landmarks[n] = point_from_array(p, "landmark '" + n + "'");
+  }
+  return d;
+}
+
+// The Digitization of two dicts whose every entry takes the fast path (a str key, a C-contiguous
+// float64 (N, 3) array per groove, a float64 (3,) array per landmark: what gbec.calibrate is
+// given in a recalibration loop), or nullopt at the first entry that does not (then gbec.calibrate
+// converts the mappings itself, with its messages, and calls _core.calibrate).
+std::optional<Digitization> float64_digitization(const py::dict& grooves, const py::dict& landmarks) {
+  Digitization d;
+  for (const auto& [key, p] : grooves) {
+    if (!PyUnicode_Check(key.ptr())) return std::nullopt;
+    Eigen::Matrix3Xd& points = d.grooves.try_emplace(d.grooves.end(), feature_name(key, "groove"))->second;
+    if (!points_from_float64(p, points)) return std::nullopt;
+  }
+  for (const auto& [key, p] : landmarks) {
+    if (!PyUnicode_Check(key.ptr())) return std::nullopt;
+    Eigen::Vector3d& point = d.landmarks.try_emplace(d.landmarks.end(), feature_name(key, "landmark"))->second;
+    if (!point_from_float64(p, point)) return std::nullopt;
   }
   return d;
 }
@@ -75,6 +101,50 @@ RobustOptions robust_options_from(const std::string& loss, double loss_scale, co
   }
   o.outlier_threshold = outlier_threshold;
   return o;
+}
+
+// The body of _core.calibrate (Float64Only = false: any array-like, converted with messages naming
+// the feature) and of _core._calibrate_float64 (true: None unless every entry takes the fast path).
+template <bool Float64Only>
+py::object calibrate_entry(const ToolModel& tool, const py::dict& grooves, const py::dict& landmarks,
+                           const std::string& method, int samples_per_groove, const std::string& orientation,
+                           bool robust, const std::string& loss, double loss_scale, const py::object& sigma_mm,
+                           double outlier_threshold, const py::object& landmark_sigma_mm,
+                           const py::object& endpoint_sigma_mm, const py::object& initial_T_eff_marker,
+                           double observability_tolerance, int max_iterations, const std::string& report) {
+  std::optional<Digitization> d;
+  if constexpr (Float64Only) {
+    d = float64_digitization(grooves, landmarks);
+    if (!d) return py::none();
+  } else {
+    d = digitization_from(grooves, landmarks);
+  }
+  CalibrationOptions opt;
+  opt.method = calibration_method_from_string(method);
+  opt.samples_per_groove = samples_per_groove;
+  opt.orientation = groove_orientation_from_string(orientation);
+  opt.robust = robust;
+  opt.robust_options = robust_options_from(loss, loss_scale, sigma_mm, outlier_threshold);
+  auto positive_or_none = [](const py::object& v, const std::string& what) {
+    if (v.is_none()) return 0.0;
+    const double x = v.cast<double>();
+    if (!(x > 0.0)) throw std::invalid_argument(what + " must be > 0, or None; got " + std::to_string(x));
+    return x;
+  };
+  opt.refinement.landmark_sigma_mm = positive_or_none(landmark_sigma_mm, "landmark_sigma_mm");
+  opt.refinement.endpoint_sigma_mm = positive_or_none(endpoint_sigma_mm, "endpoint_sigma_mm");
+  if (!initial_T_eff_marker.is_none()) {
+    opt.refinement.initial_T_eff_marker = isometry_from_array(initial_T_eff_marker, "initial_T_eff_marker");
+  }
+  opt.refinement.observability_tolerance = observability_tolerance;
+  opt.refinement.max_iterations = max_iterations;
+  opt.report = report_detail_from_string(report);
+  CalibrationResult result;
+  {
+    py::gil_scoped_release release;
+    result = calibrate(tool, *d, opt);
+  }
+  return py::cast(std::move(result));
 }
 
 template <typename D>
@@ -511,51 +581,28 @@ void bind_core(py::module_& m) {
       },
       py::arg("fiducials"), py::arg("fle_rms"), py::arg("target"));
 
-  m.def(
-      "calibrate",
-      [](const ToolModel& tool, const py::dict& grooves,
-         const py::dict& landmarks, const std::string& method, int samples_per_groove,
-         const std::string& orientation, bool robust, const std::string& loss, double loss_scale,
-         const py::object& sigma_mm, double outlier_threshold, const py::object& landmark_sigma_mm,
-         const py::object& endpoint_sigma_mm, const py::object& initial_T_eff_marker, double observability_tolerance,
-         int max_iterations, const std::string& report) {
-        const Digitization d = digitization_from(grooves, landmarks);
-        CalibrationOptions opt;
-        opt.method = calibration_method_from_string(method);
-        opt.samples_per_groove = samples_per_groove;
-        opt.orientation = groove_orientation_from_string(orientation);
-        opt.robust = robust;
-        opt.robust_options = robust_options_from(loss, loss_scale, sigma_mm, outlier_threshold);
-        auto positive_or_none = [](const py::object& v, const std::string& what) {
-          if (v.is_none()) return 0.0;
-          const double x = v.cast<double>();
-          if (!(x > 0.0)) throw std::invalid_argument(what + " must be > 0, or None; got " + std::to_string(x));
-          return x;
-        };
-        opt.refinement.landmark_sigma_mm = positive_or_none(landmark_sigma_mm, "landmark_sigma_mm");
-        opt.refinement.endpoint_sigma_mm = positive_or_none(endpoint_sigma_mm, "endpoint_sigma_mm");
-        if (!initial_T_eff_marker.is_none()) {
-          opt.refinement.initial_T_eff_marker = isometry_from_array(initial_T_eff_marker, "initial_T_eff_marker");
-        }
-        opt.refinement.observability_tolerance = observability_tolerance;
-        opt.refinement.max_iterations = max_iterations;
-        opt.report = report_detail_from_string(report);
-        py::gil_scoped_release release;
-        return calibrate(tool, d, opt);
-      },
-      // Defaults are the C++ defaults; gbec.calibrate passes every argument positionally, in
-      // this order (a loop of transform-only recalibrations pays for each keyword matched).
-      py::arg("tool"), py::arg("grooves"), py::arg("landmarks"),
-      py::arg("method") = to_string(CalibrationOptions{}.method),
-      py::arg("samples_per_groove") = CalibrationOptions{}.samples_per_groove,
-      py::arg("orientation") = to_string(CalibrationOptions{}.orientation),
-      py::arg("robust") = CalibrationOptions{}.robust, py::arg("loss") = to_string(RobustOptions{}.loss),
-      py::arg("loss_scale") = RobustOptions{}.loss_scale, py::arg("sigma_mm") = py::none(),
-      py::arg("outlier_threshold") = RobustOptions{}.outlier_threshold, py::arg("landmark_sigma_mm") = py::none(),
-      py::arg("endpoint_sigma_mm") = py::none(), py::arg("initial_T_eff_marker") = py::none(),
-      py::arg("observability_tolerance") = RefinementOptions{}.observability_tolerance,
-      py::arg("max_iterations") = RefinementOptions{}.max_iterations,
-      py::arg("report") = to_string(CalibrationOptions{}.report));
+  // _core.calibrate converts any array-like (the careful way, with messages naming the feature);
+  // _core._calibrate_float64 takes the same arguments but only the fast path's entries, and
+  // returns None, before any work, when an entry is not one (gbec.calibrate then converts the
+  // mappings and calls _core.calibrate): the per-entry type checks of a recalibration loop in C++.
+  // Defaults are the C++ defaults; gbec.calibrate passes every argument positionally, in this
+  // order (a loop of transform-only recalibrations pays for each keyword matched).
+  auto def_calibrate = [&m](const char* name, auto function) {
+    m.def(name, function, py::arg("tool"), py::arg("grooves"), py::arg("landmarks"),
+          py::arg("method") = to_string(CalibrationOptions{}.method),
+          py::arg("samples_per_groove") = CalibrationOptions{}.samples_per_groove,
+          py::arg("orientation") = to_string(CalibrationOptions{}.orientation),
+          py::arg("robust") = CalibrationOptions{}.robust, py::arg("loss") = to_string(RobustOptions{}.loss),
+          py::arg("loss_scale") = RobustOptions{}.loss_scale, py::arg("sigma_mm") = py::none(),
+          py::arg("outlier_threshold") = RobustOptions{}.outlier_threshold,
+          py::arg("landmark_sigma_mm") = py::none(), py::arg("endpoint_sigma_mm") = py::none(),
+          py::arg("initial_T_eff_marker") = py::none(),
+          py::arg("observability_tolerance") = RefinementOptions{}.observability_tolerance,
+          py::arg("max_iterations") = RefinementOptions{}.max_iterations,
+          py::arg("report") = to_string(CalibrationOptions{}.report));
+  };
+  def_calibrate("calibrate", &calibrate_entry<false>);
+  def_calibrate("_calibrate_float64", &calibrate_entry<true>);
 }
 
 }  // namespace gbec::python

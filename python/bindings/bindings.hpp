@@ -26,6 +26,9 @@ Eigen::Matrix3Xd points_from_array(const py::handle& obj, const std::string& wha
 bool points_from_float64(const py::handle& obj, Eigen::Matrix3Xd& out);
 /// (3,) array-like → vector.
 Eigen::Vector3d point_from_array(const py::handle& obj, const std::string& what);
+/// The fast path of point_from_array: a float64 ndarray of shape (3,), native byte order, read
+/// into `out` (true); anything else leaves `out` alone (false).
+bool point_from_float64(const py::handle& obj, Eigen::Vector3d& out);
 /// (N,) array-like → vector (empty for None).
 Eigen::VectorXd vector_from_array(const py::handle& obj, const std::string& what);
 /// (4, 4) array-like → rigid transform; ValueError unless the bottom row is [0 0 0 1] and the

@@ -56,6 +56,15 @@ bool points_from_float64(const py::handle& obj, Eigen::Matrix3Xd& out) {
   return true;
 }
 
+bool point_from_float64(const py::handle& obj, Eigen::Vector3d& out) {
+  if (!py::array_t<double>::check_(obj)) return false;
+  const auto a = py::reinterpret_borrow<py::array>(obj);
+  if (a.ndim() != 1 || a.shape(0) != 3) return false;
+  const auto* base = static_cast<const char*>(a.data());
+  for (int k = 0; k < 3; ++k) std::memcpy(&out[k], base + k * a.strides(0), sizeof(double));
+  return true;
+}
+
 Eigen::Vector3d point_from_array(const py::handle& obj, const std::string& what) {
   auto a = checked(obj, what);
   if (a.ndim() != 1 || a.shape(0) != 3) throw py::value_error(what + " must have shape (3,), got " + shape_of(a));

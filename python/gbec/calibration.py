@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import itertools
 from collections.abc import Mapping
 
 import numpy as np
@@ -40,29 +41,17 @@ __all__ = [
 
 
 _FLOAT64 = np.dtype(np.float64)
-
-
-def _optional_float(value: float | None, what: str) -> float | None:
-    return None if value is None else as_float(value, what)
+_NAME_COMBINATIONS = frozenset(itertools.product(METHODS, ORIENTATIONS, LOSSES, REPORTS))
 
 
 def _float_arrays(features: Mapping[str, ArrayLike] | None, name: str, what: str) -> dict[str, np.ndarray]:
     """``{str(k): as_float_array(points, what.format(k))}`` of a mapping (``{}`` for None), checked
     by as_mapping (``name`` in its message). A float64 ndarray is passed on as it is (as_float_array
-    would return that same object) without formatting its message, and a dict of nothing else is
-    passed on itself: the loop a recalibration runs."""
+    would return that same object) without formatting its message."""
     if features is None:
         return {}
-    if type(features) is dict:
-        for k, v in features.items():
-            if type(k) is not str or type(v) is not np.ndarray or v.dtype is not _FLOAT64:
-                break
-        else:
-            return features  # already what the core takes (it copies the arrays before it returns)
-    else:
-        features = as_mapping(features, name)
     out = {}
-    for k, v in features.items():
+    for k, v in as_mapping(features, name).items():
         if type(k) is not str:
             k = str(k)
         out[k] = v if type(v) is np.ndarray and v.dtype is _FLOAT64 else as_float_array(v, what.format(k))
@@ -220,44 +209,54 @@ def calibrate(
     """
     if not isinstance(tool, Tool):
         raise TypeError(f"tool must be a gbec.Tool, got {type(tool).__name__}")
-    if method not in METHODS:
-        raise ValueError(f"unknown method {method!r}; choose one of: {', '.join(METHODS)}")
-    if orientation not in ORIENTATIONS:
-        raise ValueError(f"unknown orientation {orientation!r}; choose one of: {', '.join(ORIENTATIONS)}")
-    if loss not in LOSSES:
-        raise ValueError(f"unknown loss {loss!r}; choose one of: {', '.join(LOSSES)}")
-    if report not in REPORTS:
-        raise ValueError(f"unknown report {report!r}; choose one of: {', '.join(REPORTS)}")
+    try:
+        names_ok = (method, orientation, loss, report) in _NAME_COMBINATIONS  # one test for the four below
+    except TypeError:  # an unhashable option: the tests below name it
+        names_ok = False
+    if not names_ok:
+        if method not in METHODS:
+            raise ValueError(f"unknown method {method!r}; choose one of: {', '.join(METHODS)}")
+        if orientation not in ORIENTATIONS:
+            raise ValueError(f"unknown orientation {orientation!r}; choose one of: {', '.join(ORIENTATIONS)}")
+        if loss not in LOSSES:
+            raise ValueError(f"unknown loss {loss!r}; choose one of: {', '.join(LOSSES)}")
+        if report not in REPORTS:
+            raise ValueError(f"unknown report {report!r}; choose one of: {', '.join(REPORTS)}")
     if report != "full" and method == "refine":
         raise ValueError(
             f"report={report!r} is for the closed-form methods (grooves, landmarks, combined); "
             "method 'refine' computes its diagnostics as part of the solve, so use report='full'"
         )
-    g = _float_arrays(grooves, "grooves", "groove '{}' points")
-    lm = _float_arrays(landmarks, "landmarks", "landmark '{}'")
-    spg = as_int(samples_per_groove, "samples_per_groove", 2, _core.MAX_SAMPLES_PER_GROOVE)
-    iterations = as_int(max_iterations, "max_iterations", 1)
-    init = None if initial_T_eff_marker is None else as_float_array(initial_T_eff_marker, "initial_T_eff_marker")
-    # Positionally, in _core.calibrate's order (cheaper than 17 keywords in a recalibration loop).
-    return _core.calibrate(
-        tool._model,
-        g,
-        lm,
+    # The options in _core.calibrate's order, passed positionally (cheaper than 17 keywords in a
+    # recalibration loop); None is tested here rather than in a call, for the same reason.
+    options = (
         method,
-        spg,
+        as_int(samples_per_groove, "samples_per_groove", 2, _core.MAX_SAMPLES_PER_GROOVE),
         orientation,
         bool(robust),
         loss,
         as_float(loss_scale, "loss_scale"),
-        _optional_float(sigma_mm, "sigma_mm"),
+        None if sigma_mm is None else as_float(sigma_mm, "sigma_mm"),
         as_float(outlier_threshold, "outlier_threshold"),
-        _optional_float(landmark_sigma_mm, "landmark_sigma_mm"),
-        _optional_float(endpoint_sigma_mm, "endpoint_sigma_mm"),
-        init,
+        None if landmark_sigma_mm is None else as_float(landmark_sigma_mm, "landmark_sigma_mm"),
+        None if endpoint_sigma_mm is None else as_float(endpoint_sigma_mm, "endpoint_sigma_mm"),
+        None if initial_T_eff_marker is None else as_float_array(initial_T_eff_marker, "initial_T_eff_marker"),
         as_float(observability_tolerance, "observability_tolerance"),
-        iterations,
+        as_int(max_iterations, "max_iterations", 1),
         report,
     )
+    # Dicts of float64 arrays under str names (a recalibration loop's) go to the core as they are;
+    # it returns None, before any work, at the first entry that is not one, and then the mappings
+    # are converted here, with messages that name the feature.
+    g = {} if grooves is None else grooves
+    lm = {} if landmarks is None else landmarks
+    if type(g) is dict and type(lm) is dict:
+        result = _core._calibrate_float64(tool._model, g, lm, *options)
+        if result is not None:
+            return result
+    g = _float_arrays(grooves, "grooves", "groove '{}' points")
+    lm = _float_arrays(landmarks, "landmarks", "landmark '{}'")
+    return _core.calibrate(tool._model, g, lm, *options)
 
 
 def analyse_observability(

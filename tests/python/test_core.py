@@ -806,6 +806,44 @@ def test_every_layout_of_the_points_gives_the_result_of_the_fast_path():
     np.testing.assert_array_equal(r.T_eff_marker, T)
 
 
+def test_the_float64_entry_answers_only_the_fast_path_and_as_the_core_does():
+    # gbec.calibrate first offers its mappings to _core._calibrate_float64, which answers only when
+    # every entry is a float64 array of the fast path under a str name, and otherwise returns None
+    # before any work (gbec.calibrate then converts them and calls _core.calibrate).
+    tool = example_tool("tms_holder")
+    dig, _ = simulate_digitization(tool, random_transform(np.random.default_rng(6), 150.0), np.random.default_rng(7),
+                                   points_per_groove=20, sigma_mm=0.2, landmarks=True)
+    g = {k: np.ascontiguousarray(v) for k, v in dig.grooves.items()}
+    lm = {k: np.asarray(v, dtype=np.float64) for k, v in dig.landmarks.items()}
+    for method in ("grooves", "landmarks", "combined", "refine"):
+        for report in ("full", "transform") if method != "refine" else ("full",):
+            fast = gbec._core._calibrate_float64(tool._model, g, lm, method, report=report)
+            core = gbec._core.calibrate(tool._model, g, lm, method, report=report)
+            assert fast is not None, method
+            np.testing.assert_array_equal(fast.T_eff_marker, core.T_eff_marker, err_msg=method)
+            assert fast.fre_mm == core.fre_mm and fast.num_pairs == core.num_pairs and fast.report == report
+    first = next(iter(g))
+    not_fast = {
+        "an int name": ({1: g[first]}, {}),
+        "a list": ({**g, first: g[first].tolist()}, {}),
+        "float32": ({**g, first: g[first].astype(np.float32)}, {}),
+        "Fortran order": ({**g, first: np.asfortranarray(g[first])}, {}),
+        "a strided view": ({**g, first: np.repeat(g[first], 2, axis=0)[::2]}, {}),
+        "byte-swapped": ({**g, first: g[first].astype(">f8")}, {}),
+        "shape (N, 4)": ({**g, first: np.zeros((20, 4))}, {}),
+        "a landmark list": (g, {"L1": [1.0, 2.0, 3.0]}),
+        "a landmark of shape (1, 3)": (g, {"L1": np.zeros((1, 3))}),
+        "an int landmark name": (g, {0: np.zeros(3)}),
+    }
+    for label, (grooves, landmarks) in not_fast.items():
+        assert gbec._core._calibrate_float64(tool._model, grooves, landmarks, "combined") is None, label
+    # What it declines, gbec.calibrate still calibrates (converted) or refuses with its message.
+    r = gbec.calibrate(tool, grooves={**g, first: g[first].tolist()}, landmarks=lm, method="combined")
+    np.testing.assert_array_equal(r.T_eff_marker, gbec._core.calibrate(tool._model, g, lm, "combined").T_eff_marker)
+    with pytest.raises(ValueError, match=r"landmark 'L1' must have shape \(3,\), got \(1, 3\)"):
+        gbec.calibrate(tool, grooves=g, landmarks={"L1": np.zeros((1, 3))}, method="combined")
+
+
 def test_the_fast_path_still_names_a_bad_groove():
     tool = example_tool("tms_holder")
     dig, _ = simulate_digitization(tool, np.eye(4), np.random.default_rng(1), points_per_groove=10)
