@@ -21,71 +21,20 @@ namespace {
 using detail::coordinate_pair;
 using detail::Lanes;
 
-// The first pass of fit_line_core: Σ wᵢ pᵢ, Σ wᵢ, max(1, the largest |coordinate|) and the
-// largest weight.
-struct WeightedSums {
-  double sx = 0.0, sy = 0.0, sz = 0.0, sw = 0.0, max_abs = 1.0, max_weight = 0.0;
-};
-
-template <typename Weights>
-WeightedSums weighted_sums(const double* p, const Weights& w, Eigen::Index n) {
-  Lanes sx = Lanes::Zero(), sy = Lanes::Zero(), sz = Lanes::Zero(), sw = Lanes::Zero();
-  Lanes m = Lanes::Ones(), wmax = Lanes::Zero();
-  Eigen::Index i = 0;
-  for (; i + 1 < n; i += 2, p += 6) {
-    const Lanes wi(w[i], w[i + 1]);
-    const Lanes x = coordinate_pair(p, 0), y = coordinate_pair(p, 1), z = coordinate_pair(p, 2);
-    sx += wi * x;
-    sy += wi * y;
-    sz += wi * z;
-    sw += wi;
-    m = m.max(x.abs()).max(y.abs()).max(z.abs());
-    wmax = wmax.max(wi);
-  }
-  if (i < n) {
-    const double wi = w[i];
-    sx[0] += wi * p[0];
-    sy[0] += wi * p[1];
-    sz[0] += wi * p[2];
-    sw[0] += wi;
-    m[0] = std::max(m[0], std::max(std::abs(p[0]), std::max(std::abs(p[1]), std::abs(p[2]))));
-    wmax[0] = std::max(wmax[0], wi);
-  }
-  // max is exact in any order; a NaN coordinate makes the sums NaN, and the caller then names it.
-  return {sx[0] + sx[1], sy[0] + sy[1], sz[0] + sz[1], sw[0] + sw[1], m.maxCoeff(), wmax.maxCoeff()};
-}
-
 // The second pass: the weighted scatter of the points about `c`, upper triangle.
 template <typename Weights>
 Eigen::Matrix3d weighted_scatter(const double* p, const Weights& w, Eigen::Index n, const Eigen::Vector3d& c) {
   const Lanes cx = Lanes::Constant(c[0]), cy = Lanes::Constant(c[1]), cz = Lanes::Constant(c[2]);
-  Lanes xx = Lanes::Zero(), xy = Lanes::Zero(), xz = Lanes::Zero();
-  Lanes yy = Lanes::Zero(), yz = Lanes::Zero(), zz = Lanes::Zero();
+  detail::UpperLanes s;
   Eigen::Index i = 0;
-  auto add = [&](const Lanes& wi, const Lanes& dx, const Lanes& dy, const Lanes& dz) {
-    const Lanes wx = wi * dx, wy = wi * dy, wz = wi * dz;
-    xx += wx * dx;
-    xy += wx * dy;
-    xz += wx * dz;
-    yy += wy * dy;
-    yz += wy * dz;
-    zz += wz * dz;
-  };
   for (; i + 1 < n; i += 2, p += 6) {
-    add(Lanes(w[i], w[i + 1]), coordinate_pair(p, 0) - cx, coordinate_pair(p, 1) - cy, coordinate_pair(p, 2) - cz);
+    s.add(Lanes(w[i], w[i + 1]), coordinate_pair(p, 0) - cx, coordinate_pair(p, 1) - cy, coordinate_pair(p, 2) - cz);
   }
   if (i < n) {
     // The last point of an odd count, in lane 0 (lane 1 adds 0 · 0).
-    add(Lanes(w[i], 0.0), Lanes(p[0] - c[0], 0.0), Lanes(p[1] - c[1], 0.0), Lanes(p[2] - c[2], 0.0));
+    s.add(Lanes(w[i], 0.0), Lanes(p[0] - c[0], 0.0), Lanes(p[1] - c[1], 0.0), Lanes(p[2] - c[2], 0.0));
   }
-  Eigen::Matrix3d s = Eigen::Matrix3d::Zero();
-  s(0, 0) = xx[0] + xx[1];
-  s(0, 1) = xy[0] + xy[1];
-  s(0, 2) = xz[0] + xz[1];
-  s(1, 1) = yy[0] + yy[1];
-  s(1, 2) = yz[0] + yz[1];
-  s(2, 2) = zz[0] + zz[1];
-  return s;
+  return s.sum();
 }
 
 // The coordinate of a point along the line, d · (p − c), in the one order every pass uses.
@@ -108,7 +57,7 @@ void fit_line_core(const Eigen::Matrix3Xd& points, const Eigen::MatrixBase<Weigh
   const Eigen::Index n = points.cols();
   // A NaN or infinity makes a sum non-finite (0 · ∞ is NaN too), so only then, or past the
   // bound, does require_finite look for the point to name.
-  const WeightedSums sums = weighted_sums(points.data(), w.derived(), n);
+  const detail::WeightedSums sums = detail::weighted_sums(points.data(), w.derived(), n);
   const double max_abs = sums.max_abs;
   if (!(std::isfinite(sums.sx + sums.sy + sums.sz) && max_abs <= detail::kMaxCoordinateMm)) {
     detail::require_finite(points, "fit_line: points");

@@ -32,49 +32,6 @@ Eigen::Vector3d check_spread(const Eigen::Matrix3d& scatter, double sqrt_w_max, 
 using detail::coordinate_pair;
 using detail::Lanes;
 
-// Σ pᵢ of 3 × N points (lanes.hpp order) and their largest |coordinate|, in one pass.
-struct PointSums {
-  Eigen::Vector3d sum;
-  double max_abs;
-};
-
-PointSums point_sums(const Eigen::Matrix3Xd& points) {
-  const Eigen::Index n = points.cols();
-  const double* p = points.data();
-  Lanes sx = Lanes::Zero(), sy = Lanes::Zero(), sz = Lanes::Zero(), m = Lanes::Zero();
-  Eigen::Index i = 0;
-  for (; i + 1 < n; i += 2, p += 6) {
-    const Lanes x = coordinate_pair(p, 0), y = coordinate_pair(p, 1), z = coordinate_pair(p, 2);
-    sx += x;
-    sy += y;
-    sz += z;
-    m = m.max(x.abs()).max(y.abs()).max(z.abs());
-  }
-  if (i < n) {
-    sx[0] += p[0];
-    sy[0] += p[1];
-    sz[0] += p[2];
-    m[0] = std::max(m[0], std::max(std::abs(p[0]), std::max(std::abs(p[1]), std::abs(p[2]))));
-  }
-  return {Eigen::Vector3d(sx[0] + sx[1], sy[0] + sy[1], sz[0] + sz[1]), m.maxCoeff()};
-}
-
-// The upper triangle of Σ wᵢ aᵢ aᵢᵀ, by lanes.
-struct UpperLanes {
-  Lanes xx = Lanes::Zero(), xy = Lanes::Zero(), xz = Lanes::Zero();
-  Lanes yy = Lanes::Zero(), yz = Lanes::Zero(), zz = Lanes::Zero();
-  Eigen::Matrix3d sum() const {
-    Eigen::Matrix3d s = Eigen::Matrix3d::Zero();
-    s(0, 0) = xx[0] + xx[1];
-    s(0, 1) = xy[0] + xy[1];
-    s(0, 2) = xz[0] + xz[1];
-    s(1, 1) = yy[0] + yy[1];
-    s(1, 2) = yz[0] + yz[1];
-    s(2, 2) = zz[0] + zz[1];
-    return s;
-  }
-};
-
 // One pass over the centred pairs (lanes): the scatter of each side (the spread checks) and the
 // cross-covariance H = Σ wᵢ sᵢ qᵢᵀ. `w` null: unit weights.
 struct Moments {
@@ -84,28 +41,17 @@ struct Moments {
 Moments centred_moments(const Eigen::Matrix3Xd& source, const Eigen::Matrix3Xd& target, const double* w,
                         const Eigen::Vector3d& source_mean, const Eigen::Vector3d& target_mean) {
   const Eigen::Index n = source.cols();
-  UpperLanes ss, qq;
+  detail::UpperLanes ss, qq;
   Lanes h[3][3];
   for (auto& row : h) {
     for (Lanes& e : row) e = Lanes::Zero();
   }
   auto add = [&](const Lanes& wi, const Lanes (&s)[3], const Lanes (&q)[3]) {
-    const Lanes ws[3] = {wi * s[0], wi * s[1], wi * s[2]};
-    const Lanes wq[3] = {wi * q[0], wi * q[1], wi * q[2]};
-    ss.xx += ws[0] * s[0];
-    ss.xy += ws[0] * s[1];
-    ss.xz += ws[0] * s[2];
-    ss.yy += ws[1] * s[1];
-    ss.yz += ws[1] * s[2];
-    ss.zz += ws[2] * s[2];
-    qq.xx += wq[0] * q[0];
-    qq.xy += wq[0] * q[1];
-    qq.xz += wq[0] * q[2];
-    qq.yy += wq[1] * q[1];
-    qq.yz += wq[1] * q[2];
-    qq.zz += wq[2] * q[2];
+    ss.add(wi, s[0], s[1], s[2]);
+    qq.add(wi, q[0], q[1], q[2]);
     for (int r = 0; r < 3; ++r) {
-      for (int c = 0; c < 3; ++c) h[r][c] += ws[r] * q[c];
+      const Lanes ws = wi * s[r];
+      for (int c = 0; c < 3; ++c) h[r][c] += ws * q[c];
     }
   };
   const double* ps = source.data();
@@ -191,15 +137,16 @@ RegistrationResult register_points(const Eigen::Matrix3Xd& source, const Eigen::
   Eigen::VectorXd w;
   double w_sum = static_cast<double>(n);
   if (unit) {
-    const PointSums s = point_sums(source), q = point_sums(target);
-    if (!(s.sum.allFinite() && s.max_abs <= detail::kMaxCoordinateMm)) {
+    const detail::WeightedSums s = detail::weighted_sums(source.data(), detail::UnitWeights{}, n);
+    const detail::WeightedSums q = detail::weighted_sums(target.data(), detail::UnitWeights{}, n);
+    if (!(std::isfinite(s.sx + s.sy + s.sz) && s.max_abs <= detail::kMaxCoordinateMm)) {
       detail::require_finite(source, "register_points: source");
     }
-    if (!(q.sum.allFinite() && q.max_abs <= detail::kMaxCoordinateMm)) {
+    if (!(std::isfinite(q.sx + q.sy + q.sz) && q.max_abs <= detail::kMaxCoordinateMm)) {
       detail::require_finite(target, "register_points: target");
     }
-    source_mean = s.sum / w_sum;
-    target_mean = q.sum / w_sum;
+    source_mean = Eigen::Vector3d(s.sx, s.sy, s.sz) / w_sum;
+    target_mean = Eigen::Vector3d(q.sx, q.sy, q.sz) / w_sum;
   } else {
     detail::require_finite(source, "register_points: source");
     detail::require_finite(target, "register_points: target");
