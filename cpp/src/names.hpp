@@ -20,13 +20,15 @@ std::string join_names(const std::array<Enum, N>& all) {
 
 /// The entry of `all` whose to_string is `name`.
 /// @throws std::invalid_argument "unknown <what> '<name>'; choose one of: <names><note>".
+/// `what` and `note` are literals, made strings only for the message (a parser called per
+/// calibration does not build them).
 template <typename Enum, std::size_t N>
-Enum from_name(const std::array<Enum, N>& all, const std::string& name, const std::string& what,
-               const std::string& note = "") {
+Enum from_name(const std::array<Enum, N>& all, const std::string& name, const char* what, const char* note = "") {
   for (Enum e : all) {
     if (to_string(e) == name) return e;
   }
-  throw std::invalid_argument("unknown " + what + " '" + name + "'; choose one of: " + join_names(all) + note);
+  throw std::invalid_argument("unknown " + std::string(what) + " '" + name + "'; choose one of: " + join_names(all) +
+                              note);
 }
 
 }  // namespace gbec::detail
