@@ -50,20 +50,20 @@ inline double along(const Eigen::Vector3d& d, const double* p, const Eigen::Vect
 // when `all_values` (fit_line), else only the first (the others 0; fit_line_extent).
 // The first pass also checks the points (finite, within ±kMaxCoordinateMm: require_finite's
 // message when not) and finds max(1, their largest |coordinate|), the coincidence test's scale.
-// A template over the weights' type so that fit_line's (a VectorXd) compile to the code they did.
+// A template over the weights' type: fit_line's VectorXd, or fit_line_extent's UnitWeights (1 · x
+// is x and Σ 1 is n, exactly, so the two agree bit for bit without a vector of ones to read).
 template <typename Weights>
-void fit_line_core(const Eigen::Matrix3Xd& points, const Eigen::MatrixBase<Weights>& w, bool all_values,
-                   LineFit& fit) {
+void fit_line_core(const Eigen::Matrix3Xd& points, const Weights& w, bool all_values, LineFit& fit) {
   const Eigen::Index n = points.cols();
   // A NaN or infinity makes a sum non-finite (0 · ∞ is NaN too), so only then, or past the
   // bound, does require_finite look for the point to name.
-  const detail::WeightedSums sums = detail::weighted_sums(points.data(), w.derived(), n);
+  const detail::WeightedSums sums = detail::weighted_sums(points.data(), w, n);
   const double max_abs = sums.max_abs;
   if (!(std::isfinite(sums.sx + sums.sy + sums.sz) && max_abs <= detail::kMaxCoordinateMm)) {
     detail::require_finite(points, "fit_line: points");
   }
   fit.centroid = Eigen::Vector3d(sums.sx, sums.sy, sums.sz) / sums.sw;
-  const Eigen::Matrix3d scatter = weighted_scatter(points.data(), w.derived(), n, fit.centroid);
+  const Eigen::Matrix3d scatter = weighted_scatter(points.data(), w, n, fit.centroid);
   const Eigen::Matrix3d full = scatter.selfadjointView<Eigen::Upper>();
   const detail::DominantEigen3 dominant = detail::dominant_eigen3(full);
   double largest = 0.0;
@@ -245,12 +245,8 @@ LineFit fit_line_robust(const Eigen::Matrix3Xd& points, const RobustOptions& opt
 
 LineFit detail::fit_line_extent(const Eigen::Matrix3Xd& points) {
   const Eigen::Index n = checked_count(points);
-  // Unit weights from a buffer kept per thread: the same centroid product as fit_line's, without
-  // allocating a vector of ones per groove.
-  thread_local Eigen::VectorXd ones;
-  if (ones.size() < n) ones = Eigen::VectorXd::Ones(n);
   LineFit fit;
-  fit_line_core(points, ones.head(n), /*all_values=*/false, fit);
+  fit_line_core(points, detail::UnitWeights{}, /*all_values=*/false, fit);
   // One pass, two points at a time (lanes as in fit_line_core): the along-line coordinates'
   // extremes and their covariance with the point index (the orientation, as in fit_line).
   const double mean_index = 0.5 * static_cast<double>(n - 1);
