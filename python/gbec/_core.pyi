@@ -243,25 +243,9 @@ def calibrate(
     max_iterations: int = 100,
     report: str = "full",
 ) -> CalibrationResult: ...
-def _calibrate_float64(
-    tool: ToolModel,
-    grooves: dict[str, Any],
-    landmarks: dict[str, Any],
-    method: str = "grooves",
-    samples_per_groove: int = 10,
-    orientation: str = "digitization-order",
-    robust: bool = False,
-    loss: str = "huber",
-    loss_scale: float = 2.0,
-    sigma_mm: float | None = None,
-    outlier_threshold: float = 3.0,
-    landmark_sigma_mm: float | None = None,
-    endpoint_sigma_mm: float | None = None,
-    initial_T_eff_marker: ArrayLike | None = None,
-    observability_tolerance: float = 1e-8,
-    max_iterations: int = 100,
-    report: str = "full",
-) -> CalibrationResult | None: ...  # None: an entry is not a float64 array under a str name
+# The parameters of calibrate; None (before any work) when an entry is not a float64 array of the
+# fast path under a str name.
+def _calibrate_float64(*args: Any, **kwargs: Any) -> CalibrationResult | None: ...
 def analyse_observability(
     tool: ToolModel,
     grooves: dict[str, Any],
