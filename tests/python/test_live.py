@@ -4,6 +4,7 @@ dropouts; every socket wait has a timeout, and every server is stopped by its fi
 
 from __future__ import annotations
 
+import contextlib
 import io
 import json
 import os
@@ -375,13 +376,30 @@ def test_the_live_view_on_a_terminal(server, session, tmp_path):
     assert f"received/expected: {MARKER}" in text and "stopped by --frames" in stdout
 
 
+@contextlib.contextmanager
+def children_take_ctrl_c():
+    """Popen inside: the child gets SIGINT's default, so a Ctrl-C reaches it even where these tests
+    run with SIGINT ignored (a background job of a non-interactive shell: SIG_IGN is inherited
+    across exec, and Python then installs no KeyboardInterrupt handler). A handler in this
+    process becomes the default in the child."""
+    previous = signal.getsignal(signal.SIGINT)
+    if previous == signal.SIG_IGN:
+        signal.signal(signal.SIGINT, signal.default_int_handler)
+    try:
+        yield
+    finally:
+        if previous == signal.SIG_IGN:
+            signal.signal(signal.SIGINT, previous)
+
+
 def test_ctrl_c_stops_gbec_record_and_keeps_what_was_recorded(server, tmp_path):
     out = tmp_path / "c.csv"
     server.stream(simple_frames(600))
     env = dict(os.environ, PYTHONWARNINGS="error")
-    proc = subprocess.Popen([sys.executable, "-m", "gbec", "record", "--igtl", server.address, "--marker", MARKER,
-                             "--probe", PROBE, "--wait", "10", "-o", str(out)],
-                            stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, env=env)
+    with children_take_ctrl_c():
+        proc = subprocess.Popen([sys.executable, "-m", "gbec", "record", "--igtl", server.address, "--marker", MARKER,
+                                 "--probe", PROBE, "--wait", "10", "-o", str(out)],
+                                stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, env=env)
     try:
         end = time.monotonic() + 20
         while not out.exists() and time.monotonic() < end and proc.poll() is None:
@@ -400,9 +418,10 @@ def test_ctrl_c_stops_gbec_record_and_keeps_what_was_recorded(server, tmp_path):
 
 def test_ctrl_c_before_the_streams_arrive_writes_nothing(server, tmp_path):
     out = tmp_path / "c.csv"
-    proc = subprocess.Popen([sys.executable, "-m", "gbec", "record", "--igtl", server.address, "--marker", MARKER,
-                             "--probe", PROBE, "--wait", "30", "-o", str(out)],
-                            stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    with children_take_ctrl_c():
+        proc = subprocess.Popen([sys.executable, "-m", "gbec", "record", "--igtl", server.address, "--marker", MARKER,
+                                 "--probe", PROBE, "--wait", "30", "-o", str(out)],
+                                stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
     try:
         assert server.wait_connected(20)
         time.sleep(0.3)  # waiting for the first messages, which never come
