@@ -53,41 +53,37 @@ std::string feature_name(const py::handle& key, const char* what) {
   return std::string(utf8, static_cast<std::size_t>(size));
 }
 
-Digitization digitization_from(const py::dict& grooves, const py::dict& landmarks) {
+// The Digitization of two feature dicts. An entry of the fast path (a str key, a C-contiguous
+// float64 (N, 3) array per groove, a float64 (3,) array per landmark: what gbec.calibrate is given
+// in a recalibration loop) is copied as it is. Any other entry: with Float64Only, nullopt (then
+// gbec.calibrate converts the mappings itself, with its messages, and calls _core.calibrate);
+// without, the careful conversion, whose messages name the feature.
+template <bool Float64Only>
+std::optional<Digitization> digitization_of(const py::dict& grooves, const py::dict& landmarks) {
   Digitization d;
+  // The dict's keys are distinct, so each name is new: insert at the end hint without a lookup
+  // when the names come sorted (the tool's G1, G2, ...), else where they belong.
   for (const auto& [key, p] : grooves) {
+    if (Float64Only && !PyUnicode_Check(key.ptr())) return std::nullopt;
     const std::string n = feature_name(key, "groove");
-    // The dict's keys are distinct, so each name is new: insert at the end hint without a lookup
-    // when the names come sorted (the tool's G1, G2, ...), else where they belong.
     Eigen::Matrix3Xd& points = d.grooves.try_emplace(d.grooves.end(), n)->second;
-    // A float64 (N, 3) C-contiguous array (what gbec.calibrate passes on) is copied as it is;
-    // anything else goes the careful way, whose messages name the groove.
-    if (!points_from_float64(p, points)) points = points_from_array(p, "groove '" + n + "' points");
+    if (points_from_float64(p, points)) continue;
+    if constexpr (Float64Only) return std::nullopt;
+    points = points_from_array(p, "groove '" + n + "' points");
   }
   for (const auto& [key, p] : landmarks) {
+    if (Float64Only && !PyUnicode_Check(key.ptr())) return std::nullopt;
     const std::string n = feature_name(key, "landmark");
-    d.landmarks[n] = point_from_array(p, "landmark '" + n + "'");
+    Eigen::Vector3d& point = d.landmarks.try_emplace(d.landmarks.end(), n)->second;
+    if (point_from_float64(p, point)) continue;
+    if constexpr (Float64Only) return std::nullopt;
+    point = point_from_array(p, "landmark '" + n + "'");
   }
   return d;
 }
 
-// The Digitization of two dicts whose every entry takes the fast path (a str key, a C-contiguous
-// float64 (N, 3) array per groove, a float64 (3,) array per landmark: what gbec.calibrate is
-// given in a recalibration loop), or nullopt at the first entry that does not (then gbec.calibrate
-// converts the mappings itself, with its messages, and calls _core.calibrate).
-std::optional<Digitization> float64_digitization(const py::dict& grooves, const py::dict& landmarks) {
-  Digitization d;
-  for (const auto& [key, p] : grooves) {
-    if (!PyUnicode_Check(key.ptr())) return std::nullopt;
-    Eigen::Matrix3Xd& points = d.grooves.try_emplace(d.grooves.end(), feature_name(key, "groove"))->second;
-    if (!points_from_float64(p, points)) return std::nullopt;
-  }
-  for (const auto& [key, p] : landmarks) {
-    if (!PyUnicode_Check(key.ptr())) return std::nullopt;
-    Eigen::Vector3d& point = d.landmarks.try_emplace(d.landmarks.end(), feature_name(key, "landmark"))->second;
-    if (!point_from_float64(p, point)) return std::nullopt;
-  }
-  return d;
+Digitization digitization_from(const py::dict& grooves, const py::dict& landmarks) {
+  return *digitization_of<false>(grooves, landmarks);
 }
 
 RobustOptions robust_options_from(const std::string& loss, double loss_scale, const py::object& sigma_mm,
@@ -112,13 +108,8 @@ py::object calibrate_entry(const ToolModel& tool, const py::dict& grooves, const
                            double outlier_threshold, const py::object& landmark_sigma_mm,
                            const py::object& endpoint_sigma_mm, const py::object& initial_T_eff_marker,
                            double observability_tolerance, int max_iterations, const std::string& report) {
-  std::optional<Digitization> d;
-  if constexpr (Float64Only) {
-    d = float64_digitization(grooves, landmarks);
-    if (!d) return py::none();
-  } else {
-    d = digitization_from(grooves, landmarks);
-  }
+  const std::optional<Digitization> d = digitization_of<Float64Only>(grooves, landmarks);
+  if (!d) return py::none();  // Float64Only: an entry off the fast path
   CalibrationOptions opt;
   opt.method = calibration_method_from_string(method);
   opt.samples_per_groove = samples_per_groove;
