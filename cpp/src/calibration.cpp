@@ -27,6 +27,7 @@ namespace {
 using detail::Features;
 using detail::GrooveFeature;
 using detail::LandmarkFeature;
+using detail::Points;
 
 void validate_options(const CalibrationOptions& options, const std::string& who) {
   if (options.samples_per_groove < 2 || options.samples_per_groove > kMaxSamplesPerGroove) {
@@ -323,7 +324,7 @@ CalibrationResult report(Features& f, const CalibrationOptions& options, Calibra
   // Groove points: residual components B(T p − a) (robust σ of every groove point), the distance
   // of each point (before) and of its projection on the fitted line (after) to the CAD line.
   std::size_t total = 0;
-  for (const GrooveFeature& g : f.grooves) total += static_cast<std::size_t>(g.points_marker->cols());
+  for (const GrooveFeature& g : f.grooves) total += static_cast<std::size_t>(g.count);
   std::vector<double> magnitudes;
   magnitudes.reserve(2 * total);
   std::vector<GrooveMoments> moments(f.grooves.size());
@@ -331,7 +332,7 @@ CalibrationResult report(Features& f, const CalibrationOptions& options, Calibra
   double before_ss = 0.0, after_ss = 0.0;
   for (std::size_t g = 0; g < f.grooves.size(); ++g) {
     GrooveFeature& groove = f.grooves[g];
-    const Eigen::Matrix3Xd& points = *groove.points_marker;
+    const Points points = groove.points_marker();
     const Eigen::Index n = points.cols();
     GrooveReport& rep = result.grooves[g];
     rep.name = groove.cad->name;
@@ -474,10 +475,15 @@ ReportDetail report_detail_from_string(const std::string& name) {
 
 CalibrationResult calibrate(const ToolModel& tool, const Digitization& digitization,
                             const CalibrationOptions& options) {
-  return detail::calibrate_timed(tool, digitization, options, nullptr);
+  return detail::calibrate_timed(tool, detail::view_of(digitization), options, nullptr);
 }
 
 CalibrationResult detail::calibrate_timed(const ToolModel& tool, const Digitization& digitization,
+                                          const CalibrationOptions& options, CalibrationStageTimes* times) {
+  return calibrate_timed(tool, view_of(digitization), options, times);
+}
+
+CalibrationResult detail::calibrate_timed(const ToolModel& tool, const DigitizationView& digitization,
                                           const CalibrationOptions& options, CalibrationStageTimes* times) {
   if (times) *times = CalibrationStageTimes{};
   Stopwatch fitting(times ? &times->fit_features_us : nullptr);

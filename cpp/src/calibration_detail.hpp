@@ -4,6 +4,8 @@
 
 #include <gbec/calibration.hpp>
 
+#include "digitization_view.hpp"
+
 namespace gbec::detail {
 
 /// Wall-clock time of each stage of one calibrate() call, microseconds (steady_clock).
@@ -17,6 +19,10 @@ struct CalibrationStageTimes {
 
 /// calibrate(), filling `times` when it is not null.
 CalibrationResult calibrate_timed(const ToolModel& tool, const Digitization& digitization,
+                                  const CalibrationOptions& options, CalibrationStageTimes* times);
+/// The same on a view of the digitization (what calibrate() calls; the Python extension gives
+/// it the arrays' own storage).
+CalibrationResult calibrate_timed(const ToolModel& tool, const DigitizationView& digitization,
                                   const CalibrationOptions& options, CalibrationStageTimes* times);
 
 }  // namespace gbec::detail

@@ -4,46 +4,78 @@
 #include <gbec/errors.hpp>
 
 #include <stdexcept>
+#include <string_view>
 
 #include "checks.hpp"
 #include "line_fit_detail.hpp"
 
 namespace gbec::detail {
 
-Features fit_features(const ToolModel& tool, const Digitization& digitization, bool robust_lines,
+namespace {
+
+// The first name (in sorted order) for which `known` is false, if any.
+template <typename Entries, typename Known>
+const std::string_view* first_unknown(const Entries& entries, const Known& known) {
+  const std::string_view* first = nullptr;
+  for (const auto& e : entries) {
+    if (!known(e.name) && (first == nullptr || e.name < *first)) first = &e.name;
+  }
+  return first;
+}
+
+template <typename Entries>
+const auto* find_named(const Entries& entries, const std::string& name) {
+  for (const auto& e : entries) {
+    if (e.name == name) return &e;
+  }
+  return static_cast<const typename Entries::value_type*>(nullptr);
+}
+
+}  // namespace
+
+Features fit_features(const ToolModel& tool, const DigitizationView& digitization, bool robust_lines,
                       const RobustOptions& robust, const std::string& who, bool extent_only) {
   // Reject names the tool lacks, then walk the tool's own order so reports follow the tool file.
-  for (const auto& entry : digitization.landmarks) {
-    if (tool.find_landmark(entry.first) == nullptr) {
-      throw std::invalid_argument(who + ": the tool has no landmark '" + entry.first +
-                                  "'; its landmarks are: " + tool.landmark_names());
+  const auto has_landmark = [&tool](std::string_view n) {
+    for (const Landmark& l : tool.landmarks()) {
+      if (l.name == n) return true;
     }
+    return false;
+  };
+  const auto has_groove = [&tool](std::string_view n) {
+    for (const Groove& g : tool.grooves()) {
+      if (g.name == n) return true;
+    }
+    return false;
+  };
+  if (const std::string_view* n = first_unknown(digitization.landmarks, has_landmark)) {
+    throw std::invalid_argument(who + ": the tool has no landmark '" + std::string(*n) +
+                                "'; its landmarks are: " + tool.landmark_names());
   }
-  for (const auto& entry : digitization.grooves) {
-    if (tool.find_groove(entry.first) == nullptr) {
-      throw std::invalid_argument(who + ": the tool has no groove '" + entry.first +
-                                  "'; its grooves are: " + tool.groove_names());
-    }
+  if (const std::string_view* n = first_unknown(digitization.grooves, has_groove)) {
+    throw std::invalid_argument(who + ": the tool has no groove '" + std::string(*n) +
+                                "'; its grooves are: " + tool.groove_names());
   }
 
   Features f;
   f.landmarks.reserve(digitization.landmarks.size());
   f.grooves.reserve(digitization.grooves.size());
   for (const Landmark& cad : tool.landmarks()) {
-    const auto it = digitization.landmarks.find(cad.name);
-    if (it == digitization.landmarks.end()) continue;
-    require_finite(it->second, who + ": digitized landmark '" + cad.name + "'");
-    f.landmarks.push_back({cad.name, it->second, cad.position_mm});
+    const LandmarkTouch* touch = find_named(digitization.landmarks, cad.name);
+    if (touch == nullptr) continue;
+    require_finite(touch->point, who + ": digitized landmark '" + cad.name + "'");
+    f.landmarks.push_back({cad.name, touch->point, cad.position_mm});
   }
   for (const Groove& cad : tool.grooves()) {
-    const auto it = digitization.grooves.find(cad.name);
-    if (it == digitization.grooves.end()) continue;
+    const GrooveTrace* trace = find_named(digitization.grooves, cad.name);
+    if (trace == nullptr) continue;
     GrooveFeature g;
     g.cad = &cad;
-    g.points_marker = &it->second;
+    g.marker_data = trace->points.data();
+    g.count = trace->points.cols();
     try {
-      g.line = robust_lines ? fit_line_robust(it->second, robust)
-                            : (extent_only ? fit_line_extent(it->second) : fit_line(it->second));
+      g.line = robust_lines ? fit_line_robust(trace->points, robust)
+                            : (extent_only ? fit_line_extent(trace->points) : fit_line(trace->points));
     } catch (const DegenerateGeometryError& e) {
       throw DegenerateGeometryError(who + ": groove '" + cad.name + "': " + e.what());
     } catch (const std::invalid_argument& e) {

@@ -12,6 +12,8 @@
 #include <string>
 #include <vector>
 
+#include "digitization_view.hpp"
+
 namespace gbec::detail {
 
 /// A digitized landmark and its CAD position.
@@ -22,11 +24,14 @@ struct LandmarkFeature {
 };
 
 /// A digitized groove: its CAD segment, the trace and the line fitted to it (marker frame).
-/// The pointers refer into the ToolModel and the Digitization given to fit_features.
+/// The pointers refer into the ToolModel and the digitization given to fit_features.
 struct GrooveFeature {
   const Groove* cad = nullptr;
-  const Eigen::Matrix3Xd* points_marker = nullptr;
+  const double* marker_data = nullptr;  ///< the trace's points (3×count, marker frame)
+  Eigen::Index count = 0;
   LineFit line;
+
+  Points points_marker() const { return Points(marker_data, 3, count); }
 };
 
 struct Features {
@@ -38,9 +43,10 @@ struct Features {
 /// then fits each trace: fit_line_robust with `robust` when `robust_lines`, else fit_line.
 /// `extent_only` (calibrate with ReportDetail::Transform, plain lines only): fit with
 /// fit_line_extent, which gives the same centroid, direction and extent without the per-point
-/// diagnostics. Messages start with `who`; a line-fit error names the groove.
+/// diagnostics. Messages start with `who`; a line-fit error names the groove. Of several names
+/// the tool lacks, the first in sorted order is named (as a Digitization's map lists them).
 /// @throws std::invalid_argument, DegenerateGeometryError (a trace's points coincide).
-Features fit_features(const ToolModel& tool, const Digitization& digitization, bool robust_lines,
+Features fit_features(const ToolModel& tool, const DigitizationView& digitization, bool robust_lines,
                       const RobustOptions& robust, const std::string& who, bool extent_only = false);
 
 }  // namespace gbec::detail

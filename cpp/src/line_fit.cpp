@@ -53,7 +53,7 @@ inline double along(const Eigen::Vector3d& d, const double* p, const Eigen::Vect
 // A template over the weights' type: fit_line's VectorXd, or fit_line_extent's UnitWeights (1 · x
 // is x and Σ 1 is n, exactly, so the two agree bit for bit without a vector of ones to read).
 template <typename Weights>
-void fit_line_core(const Eigen::Matrix3Xd& points, const Weights& w, bool all_values, LineFit& fit) {
+void fit_line_core(const detail::Points& points, const Weights& w, bool all_values, LineFit& fit) {
   const Eigen::Index n = points.cols();
   // A NaN or infinity makes a sum non-finite (0 · ∞ is NaN too), so only then, or past the
   // bound, does require_finite look for the point to name.
@@ -91,7 +91,7 @@ void fit_line_core(const Eigen::Matrix3Xd& points, const Weights& w, bool all_va
 
 // At least 2 points (fit_line's and fit_line_extent's argument check; fit_line_core checks their
 // values); their count.
-Eigen::Index checked_count(const Eigen::Matrix3Xd& points) {
+Eigen::Index checked_count(const detail::Points& points) {
   const Eigen::Index n = points.cols();
   if (n < 2) {
     std::ostringstream os;
@@ -107,7 +107,7 @@ Eigen::Index checked_count(const Eigen::Matrix3Xd& points) {
 // coordinate (returned, for the orientation). Without `Full` it is the lean IRLS step of
 // fit_line_robust, the same arithmetic for what it computes; `components` is the caller's buffer.
 template <bool Full>
-double residual_pass(const Eigen::Matrix3Xd& points, LineFit& fit, std::vector<double>& components) {
+double residual_pass(const detail::Points& points, LineFit& fit, std::vector<double>& components) {
   const Eigen::Index n = points.cols();
   if constexpr (Full) fit.projections_mm.resize(n);
   fit.distances_mm.resize(n);
@@ -148,7 +148,7 @@ double residual_pass(const Eigen::Matrix3Xd& points, LineFit& fit, std::vector<d
 // (unoriented) direction, distances_mm and sigma_mm, bit for bit (the same core and pass),
 // without its projections, summary statistics and weight check (`w` is the loop's own), in
 // buffers the loop reuses. The loop ends with a full fit_line on the last weights.
-void irls_step(const Eigen::Matrix3Xd& points, const Eigen::VectorXd& w, LineFit& step,
+void irls_step(const detail::Points& points, const Eigen::VectorXd& w, LineFit& step,
                std::vector<double>& components) {
   fit_line_core(points, w, /*all_values=*/false, step);
   residual_pass<false>(points, step, components);
@@ -157,6 +157,14 @@ void irls_step(const Eigen::Matrix3Xd& points, const Eigen::VectorXd& w, LineFit
 }  // namespace
 
 LineFit fit_line(const Eigen::Matrix3Xd& points, const Eigen::VectorXd& weights) {
+  return detail::fit_line(detail::points_of(points), weights);
+}
+
+LineFit fit_line_robust(const Eigen::Matrix3Xd& points, const RobustOptions& options) {
+  return detail::fit_line_robust(detail::points_of(points), options);
+}
+
+LineFit detail::fit_line(const Points& points, const Eigen::VectorXd& weights) {
   const Eigen::Index n = checked_count(points);
 
   LineFit fit;
@@ -178,9 +186,9 @@ LineFit fit_line(const Eigen::Matrix3Xd& points, const Eigen::VectorXd& weights)
   return fit;
 }
 
-LineFit fit_line_robust(const Eigen::Matrix3Xd& points, const RobustOptions& options) {
+LineFit detail::fit_line_robust(const Points& points, const RobustOptions& options) {
   validate(options, "fit_line_robust");
-  LineFit fit = fit_line(points);
+  LineFit fit = detail::fit_line(points);
   const Eigen::Index n = points.cols();
   double sigma = options.sigma_mm > 0.0 ? options.sigma_mm : fit.sigma_mm;
   const double k = options.loss_scale;
@@ -214,7 +222,7 @@ LineFit fit_line_robust(const Eigen::Matrix3Xd& points, const RobustOptions& opt
       if (options.sigma_mm <= 0.0) sigma = current.sigma_mm;
       if (moved <= 1e-13 * scale) break;
     }
-    fit = fit_line(points, w);
+    fit = detail::fit_line(points, w);
   }
   // Weights, flags and extent from the final line; σ re-estimated on its residuals.
   if (options.loss != RobustLoss::None) {
@@ -243,7 +251,7 @@ LineFit fit_line_robust(const Eigen::Matrix3Xd& points, const RobustOptions& opt
   return fit;
 }
 
-LineFit detail::fit_line_extent(const Eigen::Matrix3Xd& points) {
+LineFit detail::fit_line_extent(const Points& points) {
   const Eigen::Index n = checked_count(points);
   LineFit fit;
   fit_line_core(points, detail::UnitWeights{}, /*all_values=*/false, fit);

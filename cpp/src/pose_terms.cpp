@@ -6,7 +6,7 @@
 
 namespace gbec::detail {
 
-void add_groove(PoseTerms& terms, const Groove& cad, const Eigen::Matrix3Xd& points_marker) {
+void add_groove(PoseTerms& terms, const Groove& cad, const Eigen::Ref<const Eigen::Matrix3Xd>& points_marker) {
   const int feature = static_cast<int>(terms.groove_names.size());
   terms.groove_names.push_back(cad.name);
   const Eigen::Vector3d u = cad.direction();
@@ -25,7 +25,7 @@ void add_landmark(PoseTerms& terms, const std::string& name, const Eigen::Vector
 PoseTerms pose_terms(const Features& features, bool grooves, bool landmarks) {
   PoseTerms terms;
   if (grooves) {
-    for (const GrooveFeature& g : features.grooves) add_groove(terms, *g.cad, *g.points_marker);
+    for (const GrooveFeature& g : features.grooves) add_groove(terms, *g.cad, g.points_marker());
   }
   if (landmarks) {
     for (const LandmarkFeature& l : features.landmarks) add_landmark(terms, l.name, l.marker_mm, l.cad_mm);

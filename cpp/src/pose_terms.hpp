@@ -49,7 +49,7 @@ struct PoseTerms {
 };
 
 /// Adds the points of one groove.
-void add_groove(PoseTerms& terms, const Groove& cad, const Eigen::Matrix3Xd& points_marker);
+void add_groove(PoseTerms& terms, const Groove& cad, const Eigen::Ref<const Eigen::Matrix3Xd>& points_marker);
 /// Adds one landmark.
 void add_landmark(PoseTerms& terms, const std::string& name, const Eigen::Vector3d& marker,
                   const Eigen::Vector3d& eff);

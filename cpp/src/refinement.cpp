@@ -250,7 +250,7 @@ void add_endpoint_terms(PoseTerms& terms, const Features& features, const Eigen:
     }
     if (lo < 0) continue;
     const Groove& cad = *g.cad;
-    const Eigen::Matrix3Xd& raw = *g.points_marker;
+    const Points raw = g.points_marker();
     const Eigen::Vector3d u = cad.direction();
     const double len = cad.length_mm();
     const double s_lo = u.dot(T0 * raw.col(lo) - cad.start_mm);
@@ -344,7 +344,7 @@ RefinementResult refine_stage(const Features& features, const Eigen::Isometry3d&
   result.summary.translation_change_mm = (out.T_eff_marker.translation() - T0.translation()).norm();
   Eigen::Index term = 0;
   for (const GrooveFeature& g : features.grooves) {
-    const Eigen::Index n = g.points_marker->cols();
+    const Eigen::Index n = g.count;
     result.groove_weights[g.cad->name] = out.line_weights.segment(term, n);
     term += n;
   }
@@ -365,7 +365,7 @@ RefinementResult refine_calibration(const ToolModel& tool, const Digitization& d
   validate(robust, who);
   detail::validate(options, who);
   detail::require_rigid(T_start, who + ": T_start");
-  const detail::Features features = detail::fit_features(tool, digitization, /*robust_lines=*/true, robust, who);
+  const detail::Features features = detail::fit_features(tool, detail::view_of(digitization), /*robust_lines=*/true, robust, who);
   if (features.grooves.empty() && features.landmarks.size() < 3) {
     throw std::invalid_argument(who + ": needs grooves or at least 3 landmarks, got " +
                                 std::to_string(features.grooves.size()) + " grooves and " +

@@ -9,7 +9,9 @@
 
 #include <algorithm>
 #include <chrono>
+#include <cstdint>
 #include <optional>
+#include <string_view>
 
 #include "calibration_detail.hpp"
 
@@ -53,37 +55,69 @@ std::string feature_name(const py::handle& key, const char* what) {
   return std::string(utf8, static_cast<std::size_t>(size));
 }
 
-// The Digitization of two feature dicts. An entry of the fast path (a str key, a C-contiguous
-// float64 (N, 3) array per groove, a float64 (3,) array per landmark: what gbec.calibrate is given
-// in a recalibration loop) is copied as it is. Any other entry: with Float64Only, nullopt (then
-// gbec.calibrate converts the mappings itself, with its messages, and calls _core.calibrate);
-// without, the careful conversion, whose messages name the feature.
-template <bool Float64Only>
-std::optional<Digitization> digitization_of(const py::dict& grooves, const py::dict& landmarks) {
+// The Digitization of two feature dicts, converted the careful way: any array-like, with messages
+// naming the feature (a C-contiguous float64 array is copied as it is).
+Digitization digitization_from(const py::dict& grooves, const py::dict& landmarks) {
   Digitization d;
   // The dict's keys are distinct, so each name is new: insert at the end hint without a lookup
   // when the names come sorted (the tool's G1, G2, ...), else where they belong.
   for (const auto& [key, p] : grooves) {
-    if (Float64Only && !PyUnicode_Check(key.ptr())) return std::nullopt;
     const std::string n = feature_name(key, "groove");
     Eigen::Matrix3Xd& points = d.grooves.try_emplace(d.grooves.end(), n)->second;
-    if (points_from_float64(p, points)) continue;
-    if constexpr (Float64Only) return std::nullopt;
-    points = points_from_array(p, "groove '" + n + "' points");
+    if (!points_from_float64(p, points)) points = points_from_array(p, "groove '" + n + "' points");
   }
   for (const auto& [key, p] : landmarks) {
-    if (Float64Only && !PyUnicode_Check(key.ptr())) return std::nullopt;
     const std::string n = feature_name(key, "landmark");
     Eigen::Vector3d& point = d.landmarks.try_emplace(d.landmarks.end(), n)->second;
-    if (point_from_float64(p, point)) continue;
-    if constexpr (Float64Only) return std::nullopt;
-    point = point_from_array(p, "landmark '" + n + "'");
+    if (!point_from_float64(p, point)) point = point_from_array(p, "landmark '" + n + "'");
   }
   return d;
 }
 
-Digitization digitization_from(const py::dict& grooves, const py::dict& landmarks) {
-  return *digitization_of<false>(grooves, landmarks);
+// A str key's UTF-8, cached in the str object (valid while it lives); false for any other key
+// (or one that has no UTF-8, e.g. a lone surrogate: the careful path then names it).
+bool utf8_name(const py::handle& key, std::string_view& name) {
+  if (!PyUnicode_Check(key.ptr())) return false;
+  Py_ssize_t size = 0;
+  const char* utf8 = PyUnicode_AsUTF8AndSize(key.ptr(), &size);
+  if (utf8 == nullptr) {
+    PyErr_Clear();
+    return false;
+  }
+  name = std::string_view(utf8, static_cast<std::size_t>(size));
+  return true;
+}
+
+// The fast path of a recalibration loop: a view straight over the arrays of two feature dicts
+// whose every entry is a str key and an aligned, C-contiguous float64 (N, 3) array per groove (its
+// memory is a column-major 3×N matrix's) or a float64 (3,) array per landmark (copied). False at
+// the first entry that is not one, before any work. `keep` holds a reference to every key and
+// value the view reads, so that they outlive the call even if another thread empties the dict
+// while the GIL is released.
+bool float64_view(const py::dict& grooves, const py::dict& landmarks, std::vector<py::object>& keep,
+                  detail::DigitizationView& view) {
+  keep.reserve(2 * (grooves.size() + landmarks.size()));
+  view.grooves.reserve(grooves.size());
+  for (const auto& [key, p] : grooves) {
+    std::string_view name;
+    if (!utf8_name(key, name) || !py::array_t<double>::check_(p)) return false;
+    const auto a = py::reinterpret_borrow<py::array>(p);
+    if (a.ndim() != 2 || a.shape(1) != 3 || !(a.flags() & py::array::c_style)) return false;
+    const auto* data = static_cast<const double*>(a.data());
+    if (reinterpret_cast<std::uintptr_t>(data) % alignof(double) != 0) return false;
+    view.grooves.push_back({name, detail::Points(data, 3, static_cast<Eigen::Index>(a.shape(0)))});
+    keep.push_back(py::reinterpret_borrow<py::object>(key));
+    keep.push_back(py::reinterpret_borrow<py::object>(p));
+  }
+  view.landmarks.reserve(landmarks.size());
+  for (const auto& [key, p] : landmarks) {
+    std::string_view name;
+    Eigen::Vector3d point;
+    if (!utf8_name(key, name) || !point_from_float64(p, point)) return false;
+    view.landmarks.push_back({name, point});
+    keep.push_back(py::reinterpret_borrow<py::object>(key));
+  }
+  return true;
 }
 
 RobustOptions robust_options_from(const std::string& loss, double loss_scale, const py::object& sigma_mm,
@@ -99,8 +133,9 @@ RobustOptions robust_options_from(const std::string& loss, double loss_scale, co
   return o;
 }
 
-// The body of _core.calibrate (Float64Only = false: any array-like, converted with messages naming
-// the feature) and of _core._calibrate_float64 (true: None unless every entry takes the fast path).
+// The body of _core.calibrate (Float64Only = false: any array-like, copied, converted with
+// messages naming the feature) and of _core._calibrate_float64 (true: None unless every entry
+// takes the fast path, whose arrays are read where they lie).
 template <bool Float64Only>
 py::object calibrate_entry(const ToolModel& tool, const py::dict& grooves, const py::dict& landmarks,
                            const std::string& method, int samples_per_groove, const std::string& orientation,
@@ -108,18 +143,25 @@ py::object calibrate_entry(const ToolModel& tool, const py::dict& grooves, const
                            double outlier_threshold, const py::object& landmark_sigma_mm,
                            const py::object& endpoint_sigma_mm, const py::object& initial_T_eff_marker,
                            double observability_tolerance, int max_iterations, const std::string& report) {
-  const std::optional<Digitization> d = digitization_of<Float64Only>(grooves, landmarks);
-  if (!d) return py::none();  // Float64Only: an entry off the fast path
+  std::vector<py::object> keep;  // Float64Only: what the view reads (declared first: freed last, with the GIL)
+  Digitization owned;
+  detail::DigitizationView view;
+  if constexpr (Float64Only) {
+    if (!float64_view(grooves, landmarks, keep, view)) return py::none();  // an entry off the fast path
+  } else {
+    owned = digitization_from(grooves, landmarks);
+    view = detail::view_of(owned);
+  }
   CalibrationOptions opt;
   opt.method = calibration_method_from_string(method);
   opt.samples_per_groove = samples_per_groove;
   opt.orientation = groove_orientation_from_string(orientation);
   opt.robust = robust;
   opt.robust_options = robust_options_from(loss, loss_scale, sigma_mm, outlier_threshold);
-  auto positive_or_none = [](const py::object& v, const std::string& what) {
+  auto positive_or_none = [](const py::object& v, const char* what) {
     if (v.is_none()) return 0.0;
     const double x = v.cast<double>();
-    if (!(x > 0.0)) throw std::invalid_argument(what + " must be > 0, or None; got " + std::to_string(x));
+    if (!(x > 0.0)) throw std::invalid_argument(std::string(what) + " must be > 0, or None; got " + std::to_string(x));
     return x;
   };
   opt.refinement.landmark_sigma_mm = positive_or_none(landmark_sigma_mm, "landmark_sigma_mm");
@@ -133,7 +175,7 @@ py::object calibrate_entry(const ToolModel& tool, const py::dict& grooves, const
   CalibrationResult result;
   {
     py::gil_scoped_release release;
-    result = calibrate(tool, *d, opt);
+    result = detail::calibrate_timed(tool, view, opt, nullptr);
   }
   return py::cast(std::move(result));
 }
@@ -534,6 +576,7 @@ void bind_core(py::module_& m) {
          const std::string& report, int repeat) {
         if (repeat < 1) throw py::value_error("repeat must be >= 1");
         const Digitization d = digitization_from(grooves, landmarks);
+        const detail::DigitizationView view = detail::view_of(d);
         CalibrationOptions opt;
         opt.method = calibration_method_from_string(method);
         opt.samples_per_groove = samples_per_groove;
@@ -545,7 +588,7 @@ void bind_core(py::module_& m) {
           for (auto& run : runs) {
             detail::CalibrationStageTimes st;
             const auto a = std::chrono::steady_clock::now();
-            detail::calibrate_timed(tool, d, opt, &st);
+            detail::calibrate_timed(tool, view, opt, &st);
             run = {std::chrono::duration<double, std::micro>(std::chrono::steady_clock::now() - a).count(),
                    st.fit_features_us, st.pair_us, st.register_us, st.refine_us, st.report_us};
           }

@@ -111,7 +111,9 @@ def calibrate(
     tool : Tool
         CAD of the attachment, end-effector frame, mm.
     grooves : mapping of str to (N, 3) array_like, optional
-        Groove name -> probe-tip points in tracing order (N >= 2), marker frame, mm.
+        Groove name -> probe-tip points in tracing order (N >= 2), marker frame, mm. A dict of
+        C-contiguous float64 arrays is read where it lies, without a copy, while other Python
+        threads run: do not write to those arrays from another thread during the call.
     landmarks : mapping of str to (3,) array_like, optional
         Landmark name -> touched point, marker frame, mm.
     method : {"grooves", "landmarks", "combined", "refine"}
@@ -245,9 +247,9 @@ def calibrate(
         as_int(max_iterations, "max_iterations", 1),
         report,
     )
-    # Dicts of float64 arrays under str names (a recalibration loop's) go to the core as they are;
-    # it returns None, before any work, at the first entry that is not one, and then the mappings
-    # are converted here, with messages that name the feature.
+    # Dicts of float64 arrays under str names (a recalibration loop's) go to the core as they are
+    # (it reads the arrays in place); it returns None, before any work, at the first entry that is
+    # not one, and then the mappings are converted here, with messages that name the feature.
     g = {} if grooves is None else grooves
     lm = {} if landmarks is None else landmarks
     if type(g) is dict and type(lm) is dict:

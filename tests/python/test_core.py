@@ -769,10 +769,17 @@ def test_cli_output_into_a_closed_pipe_is_not_an_error(tmp_path):
 
 
 # -- the conversion fast path ------------------------------------------------------------------
+def _unaligned_copy(a):
+    """A C-contiguous float64 copy of `a` at an address that is not a multiple of 8."""
+    out = np.frombuffer(bytearray(a.nbytes + 1), dtype=np.float64, count=a.size, offset=1).reshape(a.shape)
+    out[...] = a
+    return out
+
+
 def test_every_layout_of_the_points_gives_the_result_of_the_fast_path():
-    # gbec.calibrate passes float64 C-contiguous (N, 3) arrays on to a memcpy; every other layout
-    # (strided, Fortran order, byte-swapped, float32, int, lists) takes the careful conversion and
-    # must give the same bits.
+    # gbec.calibrate's core reads aligned float64 C-contiguous (N, 3) arrays where they lie; every
+    # other layout (strided, Fortran order, byte-swapped, unaligned, float32, int, lists) takes the
+    # careful conversion (a copy) and must give the same bits.
     tool = example_tool("tms_holder")
     dig, _ = simulate_digitization(tool, random_transform(np.random.default_rng(4), 150.0), np.random.default_rng(5),
                                    points_per_groove=30, sigma_mm=0.2)
@@ -786,7 +793,9 @@ def test_every_layout_of_the_points_gives_the_result_of_the_fast_path():
         "list": lambda a: a.tolist(),
         "transposed-copy": lambda a: np.ascontiguousarray(a.T).T,
         "readonly": lambda a: np.frombuffer(a.tobytes(), dtype=np.float64).reshape(a.shape),
+        "unaligned": _unaligned_copy,
     }
+    assert not _unaligned_copy(next(iter(base.values()))).flags.aligned
     for name, layout in layouts.items():
         grooves = {k: layout(v) for k, v in base.items()}
         expected = ref if name != "float32-exact" else gbec.calibrate(
@@ -797,7 +806,7 @@ def test_every_layout_of_the_points_gives_the_result_of_the_fast_path():
             assert got.fre_mm == expected.fre_mm, name
             core = gbec._core.calibrate(tool._model, grooves, {}, report=report)
             np.testing.assert_array_equal(core.T_eff_marker, expected.T_eff_marker, err_msg=name)
-    # The arrays are copied: changing them afterwards does not change a result.
+    # The result keeps nothing of the arrays: changing them afterwards does not change it.
     grooves = {k: v.copy() for k, v in base.items()}
     r = gbec.calibrate(tool, grooves=grooves)
     T = r.T_eff_marker.copy()
@@ -830,6 +839,7 @@ def test_the_float64_entry_answers_only_the_fast_path_and_as_the_core_does():
         "Fortran order": ({**g, first: np.asfortranarray(g[first])}, {}),
         "a strided view": ({**g, first: np.repeat(g[first], 2, axis=0)[::2]}, {}),
         "byte-swapped": ({**g, first: g[first].astype(">f8")}, {}),
+        "unaligned": ({**g, first: _unaligned_copy(g[first])}, {}),
         "shape (N, 4)": ({**g, first: np.zeros((20, 4))}, {}),
         "a landmark list": (g, {"L1": [1.0, 2.0, 3.0]}),
         "a landmark of shape (1, 3)": (g, {"L1": np.zeros((1, 3))}),
