@@ -854,6 +854,19 @@ def test_the_float64_entry_answers_only_the_fast_path_and_as_the_core_does():
         gbec.calibrate(tool, grooves=g, landmarks={"L1": np.zeros((1, 3))}, method="combined")
 
 
+def test_both_paths_name_the_same_unknown_feature():
+    # The fast path looks at the dict in its own order; of several names the tool lacks it names
+    # the first in sorted order, as the careful path (a sorted map) does.
+    tool = example_tool("tms_holder")
+    a = np.random.default_rng(0).normal(size=(10, 3))
+    for grooves in ({"ZZ": a, "AA": a, "G1": a}, {"ZZ": a.tolist(), "AA": a, "G1": a}):
+        with pytest.raises(ValueError, match="the tool has no groove 'AA'; its grooves are: G1, G2"):
+            gbec.calibrate(tool, grooves=grooves)
+    for landmarks in ({"Q9": a[0], "Q1": a[1]}, {"Q9": a[0].tolist(), "Q1": a[1]}):
+        with pytest.raises(ValueError, match="the tool has no landmark 'Q1'"):
+            gbec.calibrate(tool, grooves={"G1": a}, landmarks=landmarks, method="combined")
+
+
 def test_the_fast_path_still_names_a_bad_groove():
     tool = example_tool("tms_holder")
     dig, _ = simulate_digitization(tool, np.eye(4), np.random.default_rng(1), points_per_groove=10)
