@@ -11,7 +11,7 @@ frame) except where a scenario says otherwise:
   kinematic      configuration-dependent robot error (a 0.1 % scale error of the eff position,
                  2 mrad per rad of tilt about a fixed axis) + tracker 0.3 mrad / 0.1 mm: no bound
   outliers       as "tracker" at 0.5 mrad / 0.1 mm, with 10 % of the poses off by 5 mm and 20 mrad
-                 (bound: of the inliers' model)
+                 (bound: of the inlier poses alone)
   few-poses      as "tracker" with 6 poses
   small-rot      as "tracker" with tilts up to 8 deg
   drift          tracker 0.2 mrad / 0.03 mm plus a random-walk drift of 0.1 mm per pose along the
@@ -25,9 +25,14 @@ pose-noise model (gbec.handeye_covariance at the truth with the true noise), as 
 errors drawn from it. "worse>10%": fraction of seeds where a refine ends with a translation error
 > 1.1 x its closed-form start's (park1994/all), and the same on the Mahalanobis norm of the 6-dof
 error under the bound (translation and rotation together, where a bound exists). "sigma": for
-"ml", std over seeds and axes of error_k / sigma_k (1 when the reported 1-sigma matches the
-spread) for translation and rotation, and the same by 1.4826 x the median |error_k / sigma_k|
-(insensitive to a few seeds with poor geometry).
+"ml", the RMS error over seeds and axes against the RMS reported 1-sigma (sqrt(mean err_k^2 /
+mean sigma_k^2): 1 when the reported 1-sigma matches the spread), then std over seeds and axes of
+error_k / sigma_k for translation and rotation, and the same by 1.4826 x the median
+|error_k / sigma_k| (insensitive to a few seeds with poor geometry). The ratio err/sigma is
+t-distributed when sigma is estimated: its spread exceeds 1 by the estimate's own scatter (with 6
+poses, 24 residual degrees of freedom), even for an unbiased sigma. The ratio of the median
+translation error of "ml" to the best closed form's comes with a 95 % paired bootstrap interval
+over the seeds.
 
 Then time and peak memory (in a fresh process per row) of handeye for 50, 1000 and 10000 poses:
 every closed form, the AX=XB ones with pairs "all" and "consecutive", and the ml refine.
@@ -87,10 +92,11 @@ def scene(rng: np.random.Generator, n: int, tilt_deg: float = 55.0):
     return X, Z, A, B
 
 
-def noisy(rng, X, Z, A, B, p):
-    """The measured poses of a scenario p."""
+def noisy(rng, X, Z, A, B, p, return_outliers=False):
+    """The measured poses of a scenario p (and, with return_outliers, the indices of the outlier poses)."""
     n = len(A)
     A_m, B_m = A.copy(), B.copy()
+    outliers = []
     if p.get("kinematic"):
         ref = A[0]
         axis = np.array([0.3, -0.5, 0.8]) / np.linalg.norm([0.3, -0.5, 0.8])
@@ -110,11 +116,13 @@ def noisy(rng, X, Z, A, B, p):
         B_m[:, :3, 3] += walk
     if p.get("outliers"):
         k = max(1, int(round(p["outliers"] * n)))
-        for i in rng.choice(n, size=k, replace=False):
+        chosen = rng.choice(n, size=k, replace=False)
+        outliers = sorted(int(i) for i in chosen)
+        for i in chosen:
             d = rng.normal(size=3)
             B_m[i, :3, 3] += 5.0 * d / np.linalg.norm(d)
             B_m[i, :3, :3] = rotvec_to_matrix(20e-3 * rng.normal(size=3) / math.sqrt(3)) @ B_m[i, :3, :3]
-    return A_m, B_m
+    return (A_m, B_m, outliers) if return_outliers else (A_m, B_m)
 
 
 def errors(T: np.ndarray, X: np.ndarray) -> tuple[float, float, np.ndarray]:
@@ -142,12 +150,13 @@ def run_scenario(name: str, p: dict, seeds: int, poses: int) -> None:
     worse = {"old-refine": 0, "ml-refine": 0}
     worse_m = {"old-refine": 0, "ml-refine": 0}  # on the Mahalanobis norm of the 6-dof error under the bound
     z_t, z_r, bound_t, bound_r = [], [], [], []
+    e2_t, e2_r, s2_t, s2_r = [], [], [], []  # squared errors and reported variances, per axis
     kept = 0
     t_ml = []
     for seed in range(seeds):
         rng = np.random.default_rng(1000 + seed)
         X, Z, A, B = scene(rng, n, p.get("tilt_deg", 55.0))
-        A_m, B_m = noisy(rng, X, Z, A, B, p)
+        A_m, B_m, outliers = noisy(rng, X, Z, A, B, p, return_outliers=True)
         res = {}
         for m in AXXB:
             for pairs in ("all", "consecutive"):
@@ -179,8 +188,15 @@ def run_scenario(name: str, p: dict, seeds: int, poses: int) -> None:
         s = np.asarray(ml.sigma_eff_sensor)
         z_r.extend(d[:3] / s[:3])
         z_t.extend(d[3:] / s[3:])
+        e2_r.extend(d[:3] ** 2)
+        e2_t.extend(d[3:] ** 2)
+        s2_r.extend(s[:3] ** 2)
+        s2_t.extend(s[3:] ** 2)
         if not (p.get("kinematic") or p.get("drift_mm")):
-            cov = gbec.handeye_covariance(A, B, X, Z, noise_of(p))[:6, :6]
+            # The bound of the poses the model describes: an outlier pose (5 mm, 20 mrad off) carries
+            # no information any estimator could use, so the attainable bound is that of the inliers.
+            inliers = [i for i in range(n) if i not in outliers]
+            cov = gbec.handeye_covariance(A[inliers], B[inliers], X, Z, noise_of(p))[:6, :6]
             info = np.linalg.inv(cov)
             start = errors(res["park1994/all"].T_eff_marker, X)[2]
             for e in worse_m:
@@ -207,8 +223,18 @@ def run_scenario(name: str, p: dict, seeds: int, poses: int) -> None:
         mark = " <- best closed form" if e == best_closed else ""
         print(f"{e:26s} {mt:8.4f} {pt:8.4f} {mr:8.4f} {pr:8.4f}{mark}")
     ml_t = stats(err_t["ml-refine"])[0]
+    # Paired bootstrap over the seeds (the same resampled seeds for both estimators; the best closed
+    # form stays the one chosen above, so the interval leaves out that choice's own optimism).
+    boot = np.random.default_rng(7)
+    a, b = np.asarray(err_t["ml-refine"]), np.asarray(err_t[best_closed])
+    ratios = []
+    for _ in range(2000):
+        idx = boot.integers(0, seeds, seeds)
+        ratios.append(np.median(a[idx]) / np.median(b[idx]))
+    lo, hi = np.percentile(ratios, [2.5, 97.5])
     print(
         f"ml-refine / best closed form (t median): {ml_t / stats(err_t[best_closed])[0]:.3f}"
+        f" (95 % paired bootstrap {lo:.3f}-{hi:.3f})"
         + (f"; / bound: {ml_t / stats(bound_t)[0]:.3f}" if bound_t else "")
     )
     print(
@@ -220,8 +246,11 @@ def run_scenario(name: str, p: dict, seeds: int, poses: int) -> None:
     def mad(z):
         return 1.4826 * float(np.median(np.abs(z)))
 
-    print(f"ml sigma check: std(err/sigma) translation {np.std(z_t):.3f}, rotation {np.std(z_r):.3f}; robust"
-          f" (1.4826 MAD) {mad(z_t):.3f}, {mad(z_r):.3f} (1 = reported 1-sigma matches the spread);"
+    print(f"ml sigma check: RMS error / RMS reported 1-sigma, per axis pooled over seeds: translation"
+          f" {math.sqrt(np.mean(e2_t) / np.mean(s2_t)):.3f}, rotation {math.sqrt(np.mean(e2_r) / np.mean(s2_r)):.3f};"
+          f" std(err/sigma) translation {np.std(z_t):.3f}, rotation {np.std(z_r):.3f}; robust"
+          f" (1.4826 MAD) {mad(z_t):.3f}, {mad(z_r):.3f} (1 = reported 1-sigma matches the spread; err/sigma"
+          f" is t-like, wider than 1 when sigma is estimated from few poses);"
           f" ml time median {np.median(t_ml) * 1e3:.1f} ms")
 
 
