@@ -194,10 +194,10 @@ Eigen::VectorXd solve_variances(const Eigen::MatrixXd& F, const Eigen::VectorXd&
 
 // The Fisher information F (m x m) of the variance components and the score-like vector q of the
 // Gaussian likelihood of the residuals r_i of the poses flagged in `use`, at model.theta:
-// F_kl = ½ Σ_i tr(W_i G_ik W_i G_il), q_k = ½ dof Σ_i r_iᵀ W_i G_ik W_i r_i (W_i = Σ_i⁻¹), so that
-// F θ = q is the Fisher-scoring step.
+// F_kl = ½ Σ_i tr(W_i G_ik W_i G_il), q_k = ½ Σ_i r_iᵀ W_i G_ik W_i r_i (W_i = Σ_i⁻¹), so that
+// F θ = q is the Fisher-scoring step of the likelihood (estimate_variances adds the REML term).
 void variance_system(const Chain& ch, const std::vector<Vec6>& r, const std::vector<bool>& use,
-                     const Eigen::Isometry3d& X, const NoiseModel& model, double dof, Eigen::MatrixXd& F,
+                     const Eigen::Isometry3d& X, const NoiseModel& model, Eigen::MatrixXd& F,
                      Eigen::VectorXd& q) {
   const int m = model.size();
   F = Eigen::MatrixXd::Zero(m, m);
@@ -213,7 +213,7 @@ void variance_system(const Chain& ch, const std::vector<Vec6>& r, const std::vec
     for (int k = 0; k < m; ++k) {
       const auto ku = static_cast<std::size_t>(k);
       WG[ku] = ldlt.solve(G[ku]);
-      q[k] += 0.5 * dof * Wr.dot(G[ku] * Wr);
+      q[k] += 0.5 * Wr.dot(G[ku] * Wr);
     }
     for (int k = 0; k < m; ++k)
       for (int l = k; l < m; ++l) {
@@ -237,19 +237,66 @@ int identifiable_components(const Eigen::MatrixXd& F) {
   return static_cast<int>(svd.rank());
 }
 
-// Fisher scoring for the variance components of the Gaussian likelihood of the residuals r_i (the
-// poses flagged in `use`), a few steps from model.theta; degrees of freedom corrected for the 12 fitted
-// parameters.
+// Σ_i w_i J_iᵀ Σ_i⁻¹ J_i over [δX; δZ] (defined below).
+Mat12 information(const Chain& ch, const NoiseModel& model, const Eigen::Isometry3d& X, const Eigen::Isometry3d& Z,
+                  const std::vector<double>& weight);
+
+// What fitting the 12 transform parameters takes from each variance component's residuals (REML):
+// E[r_iᵀ W_i G_ik W_i r_i] summed over the poses in `use` is Σ_i tr(W_i G_ik) − λ_k with
+// λ_k = Σ_i tr(W_i J_i Φ J_iᵀ W_i G_ik), Φ = (Σ_i J_iᵀ W_i J_i)⁻¹ (a pseudo-inverse: directions the
+// poses leave free take nothing), and Σ_k θ_k λ_k = rank Φ = 12 for a determined fit. A pose that
+// pins the transforms (few poses, one far from the others) leaves residuals smaller than its noise;
+// λ says by how much, per component.
+Eigen::VectorXd fitted_share(const Chain& ch, const std::vector<bool>& use, const Eigen::Isometry3d& X,
+                             const Eigen::Isometry3d& Z, const NoiseModel& model) {
+  const int m = model.size();
+  std::vector<double> unit(ch.size());
+  for (std::size_t i = 0; i < ch.size(); ++i) unit[i] = use[i] ? 1.0 : 0.0;
+  const Mat12 H = information(ch, model, X, Z, unit);
+  // Jacobi-scaled pseudo-inverse (rotation and translation entries differ by orders of magnitude).
+  Eigen::Matrix<double, 12, 1> d = H.diagonal();
+  for (int a = 0; a < 12; ++a) d[a] = d[a] > 0.0 ? 1.0 / std::sqrt(d[a]) : 0.0;
+  const Eigen::SelfAdjointEigenSolver<Mat12> eig(d.asDiagonal() * H * d.asDiagonal());
+  Eigen::Matrix<double, 12, 1> inv = Eigen::Matrix<double, 12, 1>::Zero();
+  const double largest = eig.eigenvalues()[11];
+  for (int a = 0; a < 12; ++a) {
+    if (eig.eigenvalues()[a] > 1e-12 * largest) inv[a] = 1.0 / eig.eigenvalues()[a];
+  }
+  const Mat12 Phi = d.asDiagonal() * eig.eigenvectors() * inv.asDiagonal() * eig.eigenvectors().transpose() * d.asDiagonal();
+
+  Eigen::VectorXd lambda = Eigen::VectorXd::Zero(m);
+  const Mat6 Mx = twist_of_perturbation(X.translation()), Mz = twist_of_perturbation(Z.translation());
+  Eigen::Matrix<double, 6, 12> J;
+  std::array<Mat6, 6> G;
+  for (std::size_t i = 0; i < ch.size(); ++i) {
+    if (!use[i]) continue;
+    J.leftCols<6>() = adjoint((X * ch.C[i]).inverse(Eigen::Isometry)) * Mx;
+    J.rightCols<6>() = -adjoint((Z * ch.D[i]).inverse(Eigen::Isometry)) * Mz;
+    model.components(ch, i, X, G);
+    const Eigen::Matrix<double, 6, 12> B = model.covariance(ch, i, X).ldlt().solve(J);  // W_i J_i
+    const Mat6 K = B * Phi * B.transpose();
+    for (int k = 0; k < m; ++k) lambda[k] += (K.array() * G[static_cast<std::size_t>(k)].array()).sum();  // tr(K G), both symmetric
+  }
+  return lambda;
+}
+
+// The variance components of the Gaussian likelihood of the residuals r_i (the poses flagged in
+// `use`), a few steps from model.theta, by the restricted (REML) estimating equations
+// Σ_i r_iᵀ W_i G_ik W_i r_i = Σ_i tr(W_i G_ik) − λ_k (fitted_share): the Fisher-scoring matrix F of
+// variance_system with q_k + ½ λ_k on the right, whose fixed point they are (F θ = ½ Σ_i tr(W_i G_ik)).
+// The residuals are smaller than the noise by what the fit of the transforms took; a uniform
+// 6N / (6N − 12) on every component (used before) left the components the fit takes most from short,
+// and the reported 1-σ with 6 poses 16 % small (bench_handeye_refine, few-poses).
 void estimate_variances(const Chain& ch, const std::vector<Vec6>& r, const std::vector<bool>& use,
-                        const Eigen::Isometry3d& X, NoiseModel& model) {
+                        const Eigen::Isometry3d& X, const Eigen::Isometry3d& Z, NoiseModel& model) {
   std::size_t n_used = 0;
   for (bool u : use) n_used += u ? 1 : 0;
   if (n_used * 6 <= 12) return;
-  const double dof = static_cast<double>(n_used * 6) / static_cast<double>(n_used * 6 - 12);
   Eigen::MatrixXd F;
   Eigen::VectorXd q;
   for (int step = 0; step < 4; ++step) {
-    variance_system(ch, r, use, X, model, dof, F, q);
+    variance_system(ch, r, use, X, model, F, q);
+    q += 0.5 * fitted_share(ch, use, X, Z, model);
     const Eigen::VectorXd next = solve_variances(F, q, model.floor);
     const double change = ((next - model.theta).array().abs() / next.array()).maxCoeff();
     model.theta = next;
@@ -365,7 +412,7 @@ Mat12 variance_component_correction(const Chain& ch, const NoiseModel& model, co
   const int m = model.size();
   Eigen::MatrixXd F;
   Eigen::VectorXd q;
-  variance_system(ch, r, use, X, model, 1.0, F, q);
+  variance_system(ch, r, use, X, model, F, q);
   Eigen::VectorXd d = F.diagonal();
   for (Eigen::Index a = 0; a < m; ++a) d[a] = d[a] > 0.0 ? 1.0 / std::sqrt(d[a]) : 0.0;
   Eigen::JacobiSVD<Eigen::MatrixXd> svd(d.asDiagonal() * F * d.asDiagonal(), Eigen::ComputeFullU | Eigen::ComputeFullV);
@@ -445,7 +492,7 @@ LevelFit fit_level(const Chain& ch, const Eigen::Isometry3d& X0, const Eigen::Is
     for (std::size_t i = 0; i < n; ++i) use[i] = r[i].dot(model.covariance(ch, i, X).ldlt().solve(r[i])) <= kChi2_6_999;
   };
   flag_inliers(X0);
-  estimate_variances(ch, r, use, X0, model);
+  estimate_variances(ch, r, use, X0, Z0, model);
 
   fit.x = to_block(X0);
   fit.z = to_block(Z0);
@@ -478,7 +525,7 @@ LevelFit fit_level(const Chain& ch, const Eigen::Isometry3d& X0, const Eigen::Is
     for (std::size_t i = 0; i < n; ++i) r[i] = chain_residual(ch.A[i], ch.C[i], ch.D[i], X, Z);
     const Eigen::VectorXd before = model.theta;
     flag_inliers(X);
-    estimate_variances(ch, r, use, X, model);
+    estimate_variances(ch, r, use, X, Z, model);
     const double change = ((model.theta - before).array().abs() / model.theta.array()).maxCoeff();
     const bool outliers_left_in = !reject && std::count(use.begin(), use.end(), false) > 0;
     if (change < 1e-3 && !outliers_left_in) break;
@@ -490,7 +537,7 @@ LevelFit fit_level(const Chain& ch, const Eigen::Isometry3d& X0, const Eigen::Is
   }
   Eigen::MatrixXd F;
   Eigen::VectorXd q;
-  variance_system(ch, r, use, X, model, 1.0, F, q);
+  variance_system(ch, r, use, X, model, F, q);
   fit.components = identifiable_components(F);
   return fit;
 }

@@ -183,8 +183,9 @@ def handeye(
         rotation (eff frame) and translation noise, tracker rotation noise and translation noise
         per camera axis (one sigma if ``anisotropic_tracker`` is False). Each pose residual is
         whitened by its first-order covariance; the sigmas are estimated from the residuals
-        (Fisher scoring, poses beyond the chi-square(6) 99.9 % point left out, of the estimate and
-        of the solves after the first) and the solve repeated, ``noise_rounds`` times at most; a
+        (restricted maximum likelihood, REML: allowing for what fitting the two transforms takes
+        from each noise component's residuals; poses beyond the chi-square(6) 99.9 % point left
+        out, of the estimate and of the solves after the first) and the solve repeated, ``noise_rounds`` times at most; a
         robust loss down-weights outlier poses. Of the noise models the data support (all six
         sigmas, one tracker translation sigma, one rotation and one translation sigma) the one of
         least BIC is kept. The covariance includes the uncertainty of the estimated sigmas

@@ -49,8 +49,9 @@ enum class RefineModel {
   ///  - tracker noise R_cm → exp(φ×) R_cm, t_cm → t_cm + ρ in the camera frame, σ_tr² I for φ and
   ///    diag(σ_tx², σ_ty², σ_tz²) for ρ (camera axes; one σ when anisotropic_tracker is false).
   /// It minimises ½ Σ_i ρ(r_iᵀ Σ_i⁻¹ r_i) (ρ: outlier_loss at outlier_threshold), re-estimating the σ
-  /// from the residuals between solves (Fisher scoring of the Gaussian likelihood of the residuals,
-  /// poses beyond the χ²₆ 99.9 % point left out) for noise_rounds rounds. The model is as rich as the
+  /// from the residuals between solves (restricted maximum likelihood, REML, of the Gaussian
+  /// residuals: what fitting X and Z takes from each component's residuals is allowed for; poses
+  /// beyond the χ²₆ 99.9 % point left out) for noise_rounds rounds. The model is as rich as the
   /// data support, with >= 20 residual degrees of freedom (6N − 12) per variance: all six from
   /// N >= 22 poses, one tracker translation σ from N >= 16, else one rotation and one translation σ
   /// per pose (reported as the tracker's). solve_axxb, which has no poses, refuses it.
