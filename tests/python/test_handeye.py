@@ -494,6 +494,29 @@ def test_ml_covariance_matches_monte_carlo_and_the_bound() -> None:
     np.testing.assert_allclose(bound / empirical, 1.0, atol=0.2)
 
 
+def test_ml_noise_estimate_allows_for_what_the_fit_takes_with_few_poses() -> None:
+    # 6 poses: the 12 transform parameters take a third of the 36 residual components, and not
+    # evenly from rotation and translation. Restricted maximum likelihood allows for that per
+    # component, so the estimated variances are unbiased and the reported 1-sigma matches the spread
+    # of the estimates over 300 noise draws (a uniform 36/24 on every component left the
+    # translation 1-sigma 16 % small in bench_handeye_refine's few-poses scenario).
+    rng = np.random.default_rng(840)
+    X, _, T_base_eff, T_cam_marker = marker_in_hand(rng, 6)
+    d, sig, var_r, var_t = [], [], [], []
+    for _ in range(300):
+        A, B = pose_noise(rng, T_base_eff, T_cam_marker, tracker_rot=1e-3, tracker_t=(0.2, 0.2, 0.2))
+        r = gbec.handeye(A, B, refine=True)
+        d.append(perturbation(r.T_eff_marker, X))
+        sig.append(r.sigma_eff_sensor)
+        var_r.append(r.noise["tracker_rotation_rad"] ** 2)
+        var_t.append(np.mean(np.square(r.noise["tracker_translation_mm"])))
+    assert abs(np.mean(var_r) / 1e-3**2 - 1.0) < 0.1
+    assert abs(np.mean(var_t) / 0.2**2 - 1.0) < 0.1
+    empirical = np.sqrt(np.mean(np.square(d), axis=0))
+    reported = np.sqrt(np.mean(np.square(sig), axis=0))
+    np.testing.assert_allclose(reported / empirical, 1.0, atol=0.15)
+
+
 def test_ml_covariance_includes_the_uncertainty_of_the_estimated_noise() -> None:
     # The noise was estimated from the same 30 poses, so the covariance is wider than the inverse
     # information at the reported noise (handeye_covariance there, which treats it as known): by
