@@ -22,9 +22,13 @@ Per scenario and estimator: median and p95 over the seeds of the translation err
 pairs "all" and "consecutive"), the old refine (refine_model="fixed-scale", from park1994/all) and
 the new one ("ml", from park1994/all and from shah2013). "bound": the Cramér–Rao bound of the
 pose-noise model (gbec.handeye_covariance at the truth with the true noise), as the median / p95 of
-errors drawn from it. "worse>10%": fraction of seeds where a refine ends with a translation error
-> 1.1 x its closed-form start's (park1994/all), and the same on the Mahalanobis norm of the 6-dof
-error under the bound (translation and rotation together, where a bound exists). "sigma": for
+errors drawn from it. "oracle(known noise)" (where a bound exists): the efficient estimate to first
+order, one Gauss-Newton step from the truth with the true noise covariances, written in this script
+independently of gbec; what no real estimator can do, its medians check the bound's and its row
+says what an estimator at the bound gives per seed. "worse>10%": fraction of seeds where a refine
+(or the oracle) ends with a translation error > 1.1 x the closed form park1994/all's, and the same
+on the Mahalanobis norm of the 6-dof error under the bound (translation and rotation together,
+where a bound exists). "sigma": for
 "ml", the RMS error over seeds and axes against the RMS reported 1-sigma (sqrt(mean err_k^2 /
 mean sigma_k^2): 1 when the reported 1-sigma matches the spread), then std over seeds and axes of
 error_k / sigma_k for translation and rotation, and the same by 1.4826 x the median
@@ -49,6 +53,7 @@ import math
 import subprocess
 import sys
 import time
+from types import SimpleNamespace
 
 import numpy as np
 
@@ -57,6 +62,7 @@ from gbec.rotations import matrix_to_rotvec, random_rotation, rotvec_to_matrix
 
 AXXB = ("tsai1989", "park1994", "horaud1995", "andreff1999", "daniilidis1999")
 AXZB = ("shah2013", "li2010", "ernst2012")
+ORACLE = "oracle(known noise)"
 
 SCENARIOS = {
     "robot": dict(rr=0.5e-3, rt=0.15, tr=0.05e-3, tt=(0.02, 0.02, 0.02)),
@@ -132,6 +138,54 @@ def errors(T: np.ndarray, X: np.ndarray) -> tuple[float, float, np.ndarray]:
     return float(np.linalg.norm(rho)), float(np.linalg.norm(phi) * 1e3), np.concatenate([phi, rho])
 
 
+def _perturbed(T: np.ndarray, d: np.ndarray, left: bool) -> np.ndarray:
+    """T with rotation exp(d[:3]) R (left) or R exp(d[:3]) (right) and translation t + d[3:]."""
+    out = T.copy()
+    E = rotvec_to_matrix(d[:3])
+    out[:3, :3] = E @ T[:3, :3] if left else T[:3, :3] @ E
+    out[:3, 3] = T[:3, 3] + d[3:]
+    return out
+
+
+def _pose_residual(X, Z, A, B) -> np.ndarray:
+    """[rotation vector; translation] of Z^-1 A X B^-1, the identity for exact poses."""
+    E = np.linalg.inv(Z) @ A @ X @ np.linalg.inv(B)
+    return np.concatenate([matrix_to_rotvec(E[:3, :3]), E[:3, 3]])
+
+
+def oracle(X, Z, A_m, B_m, p, use) -> np.ndarray:
+    """The efficient estimate of T_eff_marker to first order: one Gauss-Newton step from the truth
+    with the true noise covariances (what no real estimator knows), written here independently of
+    gbec (numeric Jacobians of the pose residual). Its error covariance is the Cramer-Rao bound; how
+    often it ends > 10 % worse than a closed form shows what the "worse than start" target allows."""
+    h = 1e-6
+    sa = np.array([p["rr"]] * 3 + [p["rt"]] * 3) ** 2
+    sb = np.concatenate([[p["tr"]] * 3, np.asarray(p["tt"], float)]) ** 2
+    H = np.zeros((12, 12))
+    g = np.zeros(12)
+    for i in use:
+        f0 = _pose_residual(X, Z, A_m[i], B_m[i])
+        J = np.empty((6, 12))
+        Ja = np.empty((6, 6))
+        Jb = np.empty((6, 6))
+        for k in range(6):
+            e = np.zeros(6)
+            e[k] = h
+            J[:, k] = (_pose_residual(_perturbed(X, e, True), Z, A_m[i], B_m[i])
+                       - _pose_residual(_perturbed(X, -e, True), Z, A_m[i], B_m[i])) / (2 * h)
+            J[:, 6 + k] = (_pose_residual(X, _perturbed(Z, e, True), A_m[i], B_m[i])
+                           - _pose_residual(X, _perturbed(Z, -e, True), A_m[i], B_m[i])) / (2 * h)
+            Ja[:, k] = (_pose_residual(X, Z, _perturbed(A_m[i], e, False), B_m[i])
+                        - _pose_residual(X, Z, _perturbed(A_m[i], -e, False), B_m[i])) / (2 * h)
+            Jb[:, k] = (_pose_residual(X, Z, A_m[i], _perturbed(B_m[i], e, True))
+                        - _pose_residual(X, Z, A_m[i], _perturbed(B_m[i], -e, True))) / (2 * h)
+        W = np.linalg.inv(Ja @ np.diag(sa) @ Ja.T + Jb @ np.diag(sb) @ Jb.T)
+        H += J.T @ W @ J
+        g += J.T @ W @ f0
+    d = -np.linalg.solve(H, g)
+    return _perturbed(X, d[:6], True)
+
+
 def noise_of(p) -> dict:
     return {
         "robot_rotation_rad": p["rr"],
@@ -145,10 +199,13 @@ def run_scenario(name: str, p: dict, seeds: int, poses: int) -> None:
     n = p.get("poses", poses)
     estimators = [f"{m}/all" for m in AXXB] + [f"{m}/consecutive" for m in AXXB] + list(AXZB)
     estimators += ["old-refine", "ml-refine", "ml-refine(shah2013)"]
+    modelled = not (p.get("kinematic") or p.get("drift_mm"))
+    if modelled:
+        estimators.append(ORACLE)
     err_t = {e: [] for e in estimators}
     err_r = {e: [] for e in estimators}
-    worse = {"old-refine": 0, "ml-refine": 0}
-    worse_m = {"old-refine": 0, "ml-refine": 0}  # on the Mahalanobis norm of the 6-dof error under the bound
+    worse = {e: 0 for e in ("old-refine", "ml-refine", ORACLE) if e in estimators}
+    worse_m = dict(worse)  # on the Mahalanobis norm of the 6-dof error under the bound
     z_t, z_r, bound_t, bound_r = [], [], [], []
     e2_t, e2_r, s2_t, s2_r = [], [], [], []  # squared errors and reported variances, per axis
     kept = 0
@@ -171,6 +228,9 @@ def run_scenario(name: str, p: dict, seeds: int, poses: int) -> None:
         res["ml-refine"] = gbec.handeye(A_m, B_m, refine=True, diagnose_residual_mm=math.inf)
         t_ml.append(time.perf_counter() - t0)
         res["ml-refine(shah2013)"] = gbec.handeye(A_m, B_m, method="shah2013", refine=True, diagnose_residual_mm=math.inf)
+        inliers = [i for i in range(n) if i not in outliers]
+        if modelled:
+            res[ORACLE] = SimpleNamespace(T_eff_marker=oracle(X, Z, A_m, B_m, p, inliers))
         for e in estimators:
             if res[e] is None:
                 err_t[e].append(math.inf)
@@ -192,10 +252,9 @@ def run_scenario(name: str, p: dict, seeds: int, poses: int) -> None:
         e2_t.extend(d[3:] ** 2)
         s2_r.extend(s[:3] ** 2)
         s2_t.extend(s[3:] ** 2)
-        if not (p.get("kinematic") or p.get("drift_mm")):
+        if modelled:
             # The bound of the poses the model describes: an outlier pose (5 mm, 20 mrad off) carries
             # no information any estimator could use, so the attainable bound is that of the inliers.
-            inliers = [i for i in range(n) if i not in outliers]
             cov = gbec.handeye_covariance(A[inliers], B[inliers], X, Z, noise_of(p))[:6, :6]
             info = np.linalg.inv(cov)
             start = errors(res["park1994/all"].T_eff_marker, X)[2]
@@ -216,7 +275,7 @@ def run_scenario(name: str, p: dict, seeds: int, poses: int) -> None:
     if bound_t:
         bt, br = stats(bound_t), stats(bound_r)
         print(f"{'bound (Cramer-Rao)':26s} {bt[0]:8.4f} {bt[1]:8.4f} {br[0]:8.4f} {br[1]:8.4f}")
-    best_closed = min((e for e in estimators if "refine" not in e), key=lambda e: stats(err_t[e])[0])
+    best_closed = min((e for e in estimators if "refine" not in e and e != ORACLE), key=lambda e: stats(err_t[e])[0])
     for e in estimators:
         mt, pt = stats(err_t[e])
         mr, pr = stats(err_r[e])
@@ -238,10 +297,11 @@ def run_scenario(name: str, p: dict, seeds: int, poses: int) -> None:
         + (f"; / bound: {ml_t / stats(bound_t)[0]:.3f}" if bound_t else "")
     )
     print(
-        f"worse>10% than start (park1994/all): old {worse['old-refine'] / seeds:.0%}, ml {worse['ml-refine'] / seeds:.0%};"
-        f" ml kept its start on {kept}/{seeds}"
-        + (f"; on the 6-dof Mahalanobis error: old {worse_m['old-refine'] / seeds:.0%}, ml {worse_m['ml-refine'] / seeds:.0%}"
-           if bound_t else "")
+        f"worse>10% than start (park1994/all): old {worse['old-refine'] / seeds:.0%}, ml {worse['ml-refine'] / seeds:.0%}"
+        + (f", oracle {worse[ORACLE] / seeds:.0%}" if ORACLE in worse else "")
+        + f"; ml kept its start on {kept}/{seeds}"
+        + (f"; on the 6-dof Mahalanobis error: old {worse_m['old-refine'] / seeds:.0%}, ml {worse_m['ml-refine'] / seeds:.0%},"
+           f" oracle {worse_m[ORACLE] / seeds:.0%}" if bound_t else "")
     )
     def mad(z):
         return 1.4826 * float(np.median(np.abs(z)))
