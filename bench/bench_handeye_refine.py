@@ -10,6 +10,8 @@ frame) except where a scenario says otherwise:
   anisotropic    tracker 0.5 mrad, translation 0.05 / 0.05 / 0.5 mm along camera x / y / z (depth)
   kinematic      configuration-dependent robot error (a 0.1 % scale error of the eff position,
                  2 mrad per rad of tilt about a fixed axis) + tracker 0.3 mrad / 0.1 mm: no bound
+  kinematic-bias the same kinematic error with the tracker noise at 1/1000 (0.3 urad / 0.1 um): what
+                 is left is each estimator's bias under an error no noise model describes
   outliers       as "tracker" at 0.5 mrad / 0.1 mm, with 10 % of the poses off by 5 mm and 20 mrad
                  (bound: of the inlier poses alone)
   few-poses      as "tracker" with 6 poses
@@ -69,6 +71,7 @@ SCENARIOS = {
     "tracker": dict(rr=0.05e-3, rt=0.02, tr=1e-3, tt=(0.2, 0.2, 0.2)),
     "anisotropic": dict(rr=0.05e-3, rt=0.02, tr=0.5e-3, tt=(0.05, 0.05, 0.5)),
     "kinematic": dict(rr=0.0, rt=0.0, tr=0.3e-3, tt=(0.1, 0.1, 0.1), kinematic=True),
+    "kinematic-bias": dict(rr=0.0, rt=0.0, tr=0.3e-6, tt=(1e-4, 1e-4, 1e-4), kinematic=True),
     "outliers": dict(rr=0.05e-3, rt=0.02, tr=0.5e-3, tt=(0.1, 0.1, 0.1), outliers=0.1),
     "few-poses": dict(rr=0.05e-3, rt=0.02, tr=1e-3, tt=(0.2, 0.2, 0.2), poses=6),
     "small-rot": dict(rr=0.05e-3, rt=0.02, tr=1e-3, tt=(0.2, 0.2, 0.2), tilt_deg=8.0),
