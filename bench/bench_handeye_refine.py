@@ -12,6 +12,8 @@ frame) except where a scenario says otherwise:
                  2 mrad per rad of tilt about a fixed axis) + tracker 0.3 mrad / 0.1 mm: no bound
   kinematic-bias the same kinematic error with the tracker noise at 1/1000 (0.3 urad / 0.1 um): what
                  is left is each estimator's bias under an error no noise model describes
+  kinematic-rotation-bias, kinematic-scale-bias
+                 the same with only the tilt-dependent rotation, or only the 0.1 % scale
   outliers       as "tracker" at 0.5 mrad / 0.1 mm, with 10 % of the poses off by 5 mm and 20 mrad
                  (bound: of the inlier poses alone)
   few-poses      as "tracker" with 6 poses
@@ -72,6 +74,8 @@ SCENARIOS = {
     "anisotropic": dict(rr=0.05e-3, rt=0.02, tr=0.5e-3, tt=(0.05, 0.05, 0.5)),
     "kinematic": dict(rr=0.0, rt=0.0, tr=0.3e-3, tt=(0.1, 0.1, 0.1), kinematic=True),
     "kinematic-bias": dict(rr=0.0, rt=0.0, tr=0.3e-6, tt=(1e-4, 1e-4, 1e-4), kinematic=True),
+    "kinematic-rotation-bias": dict(rr=0.0, rt=0.0, tr=0.3e-6, tt=(1e-4, 1e-4, 1e-4), kinematic="rotation"),
+    "kinematic-scale-bias": dict(rr=0.0, rt=0.0, tr=0.3e-6, tt=(1e-4, 1e-4, 1e-4), kinematic="scale"),
     "outliers": dict(rr=0.05e-3, rt=0.02, tr=0.5e-3, tt=(0.1, 0.1, 0.1), outliers=0.1),
     "few-poses": dict(rr=0.05e-3, rt=0.02, tr=1e-3, tt=(0.2, 0.2, 0.2), poses=6),
     "small-rot": dict(rr=0.05e-3, rt=0.02, tr=1e-3, tt=(0.2, 0.2, 0.2), tilt_deg=8.0),
@@ -106,13 +110,16 @@ def noisy(rng, X, Z, A, B, p, return_outliers=False):
     n = len(A)
     A_m, B_m = A.copy(), B.copy()
     outliers = []
-    if p.get("kinematic"):
+    kinematic = p.get("kinematic")  # True (both parts), "rotation" or "scale"
+    if kinematic:
         ref = A[0]
         axis = np.array([0.3, -0.5, 0.8]) / np.linalg.norm([0.3, -0.5, 0.8])
         for i in range(n):
-            tilt = np.linalg.norm(matrix_to_rotvec(ref[:3, :3].T @ A[i, :3, :3]))
-            A_m[i, :3, :3] = A[i, :3, :3] @ rotvec_to_matrix(2e-3 * tilt * axis)
-            A_m[i, :3, 3] = A[i, :3, 3] * 1.001
+            if kinematic in (True, "rotation"):
+                tilt = np.linalg.norm(matrix_to_rotvec(ref[:3, :3].T @ A[i, :3, :3]))
+                A_m[i, :3, :3] = A[i, :3, :3] @ rotvec_to_matrix(2e-3 * tilt * axis)
+            if kinematic in (True, "scale"):
+                A_m[i, :3, 3] = A[i, :3, 3] * 1.001
     for i in range(n):
         if p["rr"] > 0:
             A_m[i, :3, :3] = A_m[i, :3, :3] @ rotvec_to_matrix(rng.normal(scale=p["rr"], size=3))
