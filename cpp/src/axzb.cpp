@@ -279,6 +279,8 @@ AxzbResult solve_axzb(const std::vector<Eigen::Isometry3d>& A, const std::vector
       result.covariance_z = ml.covariance.bottomRightCorner<6, 6>();
       result.noise = ml.noise;
       result.kept_start = ml.kept_start;
+      result.robot_translation_scale = ml.robot_scale;
+      result.robot_translation_scale_sigma = ml.robot_scale_sigma;
     }
     result.refined = true;
   }

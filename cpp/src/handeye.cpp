@@ -241,6 +241,8 @@ HandEyeResult solve_hand_eye(const std::vector<Eigen::Isometry3d>& T_base_eff,
     result.kept_start = ml.kept_start;
     result.start_cost = ml.start_cost;
     result.final_cost = ml.final_cost;
+    result.robot_translation_scale = ml.robot_scale;
+    result.robot_translation_scale_sigma = ml.robot_scale_sigma;
   }
   result.T_eff_sensor = X;
   result.T_base_world = Z;

@@ -169,6 +169,7 @@ struct MlRefinement {
   std::vector<int> outliers;
   bool kept_start = false;
   double start_cost = 0.0, final_cost = 0.0;
+  double robot_scale = 1.0, robot_scale_sigma = 0.0;  ///< see HandEyeResult::robot_translation_scale
 };
 MlRefinement refine_maximum_likelihood(const Poses& A, const Poses& C, const Poses& D, bool tracker_in_c,
                                        const Eigen::Isometry3d& X0, const Eigen::Isometry3d& Z0,

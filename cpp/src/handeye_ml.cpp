@@ -34,6 +34,7 @@ using Mat12 = Eigen::Matrix<double, 12, 12>;
 // collapse, and the reported covariance becomes over-confident (bench_handeye_refine, few-poses).
 constexpr int kDofPerComponent = 20;
 constexpr double kChi2_6_999 = 22.4577;
+constexpr double kChi2_1_999 = 10.8276;  // χ²₁ at 99.9 %: the score test of a robot translation scale
 // Smallest variances the estimate may return (rad², mm²), so that noise-free data keep Σ_i definite.
 constexpr double kFloorVariance = 1e-20;
 
@@ -542,14 +543,10 @@ LevelFit fit_level(const Chain& ch, const Eigen::Isometry3d& X0, const Eigen::Is
   return fit;
 }
 
-}  // namespace
-
-MlRefinement refine_maximum_likelihood(const Poses& A, const Poses& C, const Poses& D, bool tracker_in_c,
-                                       const Eigen::Isometry3d& X0, const Eigen::Isometry3d& Z0,
-                                       const RefineOptions& options) {
-  const Chain ch{A, C, D, tracker_in_c};
+// The fit of the noise model chosen by BIC (see refine_maximum_likelihood).
+LevelFit fit_levels(const Chain& ch, const Eigen::Isometry3d& X0, const Eigen::Isometry3d& Z0,
+                    const RefineOptions& options) {
   const std::size_t n = ch.size();
-  const double k = options.outlier_threshold;
   // The noise model: the richest the residual degrees of freedom allow (kDofPerComponent), and among
   // those up to it the one of least BIC, −2 log L + p log N (p identifiable variance components, N
   // poses). A richer model is taken only where the data say so: under isotropic noise the per-axis
@@ -568,39 +565,151 @@ MlRefinement refine_maximum_likelihood(const Poses& A, const Poses& C, const Pos
       best = std::move(fit);
     }
   }
+  return best;
+}
+
+// Per pose at (X, Z): the residual, whether it is within the χ²₆ 99.9 % point, and its weight in the
+// information (the robust loss's, 0 for a pose the last solve left out); the poses beyond k σ.
+struct PoseWeights {
+  std::vector<Vec6> r;
+  std::vector<bool> use;
+  std::vector<double> weight;
+  std::vector<int> outliers;
+};
+
+PoseWeights pose_weights(const Chain& ch, const NoiseModel& model, const Eigen::Isometry3d& X,
+                         const Eigen::Isometry3d& Z, const RefineOptions& options) {
+  const std::size_t n = ch.size();
+  const double k = options.outlier_threshold;
+  PoseWeights pw;
+  pw.r.resize(n);
+  pw.use.resize(n);
+  pw.weight.resize(n);
+  std::vector<double> s(n);
+  std::size_t far = 0;
+  for (std::size_t i = 0; i < n; ++i) {
+    pw.r[i] = chain_residual(ch.A[i], ch.C[i], ch.D[i], X, Z);
+    s[i] = pw.r[i].dot(model.covariance(ch, i, X).ldlt().solve(pw.r[i]));
+    far += s[i] > kChi2_6_999 ? 1 : 0;
+  }
+  const bool left_out = far > 0 && 2 * far <= n && n - far >= 3;  // as fit_level's `reject`
+  for (std::size_t i = 0; i < n; ++i) {
+    // Poses the last solve left out (beyond the χ²₆ 99.9 % point) carry no information.
+    pw.weight[i] = left_out && s[i] > kChi2_6_999 ? 0.0 : robust_weight(options.outlier_loss, k, s[i]);
+    if (s[i] > k * k) pw.outliers.push_back(static_cast<int>(i));
+    pw.use[i] = s[i] <= kChi2_6_999;
+  }
+  return pw;
+}
+
+// The robot's translation scale as a nuisance parameter: A_i = (R_i, s t_i). ∂r_i/∂s = [0; R_QDᵀ t_i]
+// with Q D = Z D_i (exactly: the rotation part of E does not depend on s). At a fit of X and Z for
+// fixed s, the score of s, its information and its cross-information with [δX; δZ].
+struct ScaleScore {
+  double gradient = 0.0;  ///< Σ w_i j_iᵀ W_i r_i
+  double info = 0.0;      ///< Σ w_i j_iᵀ W_i j_i
+  Eigen::Matrix<double, 12, 1> cross = Eigen::Matrix<double, 12, 1>::Zero();     ///< Σ w_i J_iᵀ W_i j_i
+  Eigen::Matrix<double, 12, 1> gradient_xz = Eigen::Matrix<double, 12, 1>::Zero();  ///< Σ w_i J_iᵀ W_i r_i
+};
+
+ScaleScore scale_score(const Chain& ch, const NoiseModel& model, const Eigen::Isometry3d& X,
+                       const Eigen::Isometry3d& Z, const PoseWeights& pw) {
+  ScaleScore sc;
+  const Mat6 Mx = twist_of_perturbation(X.translation()), Mz = twist_of_perturbation(Z.translation());
+  Eigen::Matrix<double, 6, 12> J;
+  for (std::size_t i = 0; i < ch.size(); ++i) {
+    if (pw.weight[i] == 0.0) continue;
+    J.leftCols<6>() = adjoint((X * ch.C[i]).inverse(Eigen::Isometry)) * Mx;
+    J.rightCols<6>() = -adjoint((Z * ch.D[i]).inverse(Eigen::Isometry)) * Mz;
+    Vec6 j = Vec6::Zero();
+    j.tail<3>() = (Z * ch.D[i]).linear().transpose() * ch.A[i].translation();
+    const Eigen::LDLT<Mat6> ldlt(model.covariance(ch, i, X));
+    const Vec6 Wj = ldlt.solve(j);
+    const double w = pw.weight[i];
+    sc.gradient += w * Wj.dot(pw.r[i]);
+    sc.info += w * j.dot(Wj);
+    sc.cross.noalias() += w * J.transpose() * Wj;
+    sc.gradient_xz.noalias() += w * J.transpose() * ldlt.solve(pw.r[i]);
+  }
+  return sc;
+}
+
+Poses scaled_translations(const Poses& A, double scale) {
+  Poses out(A);
+  for (auto& T : out) T.translation() *= scale;
+  return out;
+}
+
+}  // namespace
+
+MlRefinement refine_maximum_likelihood(const Poses& A, const Poses& C, const Poses& D, bool tracker_in_c,
+                                       const Eigen::Isometry3d& X0, const Eigen::Isometry3d& Z0,
+                                       const RefineOptions& options) {
+  const Chain ch0{A, C, D, tracker_in_c};
+  const std::size_t n = ch0.size();
+  const double k = options.outlier_threshold;
+  const std::string who = "refine (maximum likelihood)";
+  LevelFit best = fit_levels(ch0, X0, Z0, options);
+
+  // A scale between the robot's translations and the tracker's (an uncalibrated robot's link lengths,
+  // a tracker's volumetric scale) is a systematic error no noise model absorbs: rigid fits leak it
+  // into T_eff_sensor (bench_handeye_refine, kinematic-scale-bias: 0.114 mm from a 0.1 % scale). It
+  // is estimated where the data show it: where the score test of s = 1 exceeds both the BIC penalty of
+  // one parameter, log N, and χ²₁'s 99.9 % point (at log N alone, 3-12 % of noise-only sequences took a
+  // scale, and a model choice that flips with one pose moves the result), and the poses are enough for
+  // the richest noise model (as for the levels).
+  double scale = 1.0;
+  Poses scaled;
+  const int dof = 6 * static_cast<int>(n) - 12;
+  if (dof >= 6 * kDofPerComponent) {
+    for (int step = 0; step < 4; ++step) {
+      const Chain ch{step == 0 ? A : scaled, C, D, tracker_in_c};
+      const Eigen::Isometry3d X = from_block(best.x), Z = from_block(best.z);
+      const PoseWeights pw = pose_weights(ch, best.model, X, Z, options);
+      const ScaleScore sc = scale_score(ch, best.model, X, Z, pw);
+      const Mat12 Phi = invert_information(information(ch, best.model, X, Z, pw.weight), who);
+      const double info = sc.info - sc.cross.dot(Phi * sc.cross);
+      const double g = sc.gradient - sc.cross.dot(Phi * sc.gradient_xz);
+      if (!(info > 0.0)) break;
+      if (step == 0 && g * g / info <= std::max(std::log(static_cast<double>(n)), kChi2_1_999)) break;
+      const double ds = -g / info;  // on the current scale: A_i(s) = (R_i, (1 + ds) t_i)
+      if (!std::isfinite(ds) || std::abs(ds) > 0.05) break;  // not a scale error: 5 % is a wrong setup
+      scale *= 1.0 + ds;
+      scaled = scaled_translations(A, scale);
+      best = fit_levels(Chain{scaled, C, D, tracker_in_c}, X, Z, options);
+      if (std::abs(ds) < 1e-9) break;
+    }
+  }
+  const Chain ch{scale == 1.0 ? A : scaled, C, D, tracker_in_c};
   const NoiseModel& model = best.model;
 
   MlRefinement out;
   out.X = from_block(best.x);
   out.Z = from_block(best.z);
-  out.start_cost = model_cost(ch, model, X0, Z0, options.outlier_loss, k);
+  out.robot_scale = scale;
+  // The start is the rigid closed form (s = 1), costed under the fitted noise model.
+  out.start_cost = model_cost(ch0, model, X0, Z0, options.outlier_loss, k);
   out.final_cost = model_cost(ch, model, out.X, out.Z, options.outlier_loss, k);
   if (out.start_cost < out.final_cost) {
     out.X = X0;
     out.Z = Z0;
     out.kept_start = true;
+    out.robot_scale = 1.0;
   }
+  const Chain& used = out.robot_scale == 1.0 ? ch0 : ch;
   out.noise = model.sigmas();
-  std::vector<double> weight(n);
-  std::vector<Vec6> r(n);
-  std::vector<bool> use(n);
-  std::size_t far = 0;
-  for (std::size_t i = 0; i < n; ++i) {
-    const Vec6 ri = chain_residual(A[i], C[i], D[i], out.X, out.Z);
-    far += ri.dot(model.covariance(ch, i, out.X).ldlt().solve(ri)) > kChi2_6_999 ? 1 : 0;
+  const PoseWeights pw = pose_weights(used, model, out.X, out.Z, options);
+  out.outliers = pw.outliers;
+  const Mat12 Phi = invert_information(information(used, model, out.X, out.Z, pw.weight), who);
+  out.covariance = Phi + variance_component_correction(used, model, out.X, out.Z, pw.r, pw.use, pw.weight, Phi);
+  if (out.robot_scale != 1.0) {
+    // The estimated scale's share, by the Schur complement of the 13-parameter information.
+    const ScaleScore sc = scale_score(used, model, out.X, out.Z, pw);
+    const double info = sc.info - sc.cross.dot(Phi * sc.cross);
+    const Eigen::Matrix<double, 12, 1> v = Phi * sc.cross;
+    out.covariance += v * v.transpose() / info;
+    out.robot_scale_sigma = 1.0 / std::sqrt(info) * out.robot_scale;
   }
-  const bool left_out = far > 0 && 2 * far <= n && n - far >= 3;  // as fit_level's `reject`
-  for (std::size_t i = 0; i < n; ++i) {
-    const Vec6 ri = chain_residual(A[i], C[i], D[i], out.X, out.Z);
-    const double s = ri.dot(model.covariance(ch, i, out.X).ldlt().solve(ri));
-    // Poses the last solve left out (beyond the χ²₆ 99.9 % point) carry no information.
-    weight[i] = left_out && s > kChi2_6_999 ? 0.0 : robust_weight(options.outlier_loss, k, s);
-    if (s > k * k) out.outliers.push_back(static_cast<int>(i));
-    r[i] = ri;
-    use[i] = s <= kChi2_6_999;
-  }
-  const Mat12 Phi = invert_information(information(ch, model, out.X, out.Z, weight), "refine (maximum likelihood)");
-  out.covariance = Phi + variance_component_correction(ch, model, out.X, out.Z, r, use, weight, Phi);
   return out;
 }
 

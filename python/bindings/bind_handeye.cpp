@@ -149,6 +149,10 @@ void bind_handeye(py::module_& m) {
       .def_property_readonly("noise", [](const AxzbResult& r) { return noise_dict(r.noise); },
                              "ml refinement: the estimated pose noise (B in the tracker's place).")
       .def_readonly("kept_start", &AxzbResult::kept_start)
+      .def_readonly("robot_translation_scale", &AxzbResult::robot_translation_scale,
+                    "ml refinement: the factor of A's translations in the fitted model (1 unless the data show one).")
+      .def_readonly("robot_translation_scale_sigma", &AxzbResult::robot_translation_scale_sigma,
+                    "ml refinement: 1-sigma of robot_translation_scale (0 when it was not estimated).")
       .def_property_readonly("method", [](const AxzbResult& r) { return to_string(r.method); });
   add_common<decltype(axzb), AxzbResult>(axzb);
   axzb.def("__repr__", [](const AxzbResult& r) {
@@ -222,6 +226,12 @@ void bind_handeye(py::module_& m) {
                     "ml refinement: True when the closed-form start had the lower final-model cost and was kept.")
       .def_readonly("start_cost", &HandEyeResult::start_cost, "ml refinement: final-model cost of the start.")
       .def_readonly("final_cost", &HandEyeResult::final_cost, "ml refinement: final-model cost of the refined result.")
+      .def_readonly("robot_translation_scale", &HandEyeResult::robot_translation_scale,
+                    "ml refinement: the factor s of the robot's translations in the fitted model T_base_eff = (R, s t), "
+                    "estimated where the data show a robot-to-tracker scale (a score test beyond log N and chi2_1 at 99.9 %, "
+                    "22 poses or more); else 1.")
+      .def_readonly("robot_translation_scale_sigma", &HandEyeResult::robot_translation_scale_sigma,
+                    "ml refinement: 1-sigma of robot_translation_scale (0 when it was not estimated).")
       .def_property_readonly("setup", [](const HandEyeResult& r) { return to_string(r.setup); })
       .def_property_readonly("method", [](const HandEyeResult& r) { return to_string(r.method); });
   add_common<decltype(he), HandEyeResult>(he);

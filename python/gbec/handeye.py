@@ -193,7 +193,12 @@ def handeye(
         refined result has a higher cost than its start under the final noise model, the start is
         kept (``.kept_start``). The result carries ``.noise``, ``.covariance_eff_sensor``,
         ``.covariance_base_world``, ``.sigma_eff_sensor``, ``.sigma_base_world`` (1-sigma per axis:
-        rotation rad, translation mm) and ``.outlier_poses``.
+        rotation rad, translation mm) and ``.outlier_poses``. A scale between the robot's and the
+        tracker's translations (link lengths, a tracker's volume scale), which a rigid fit leaks into
+        ``T_eff_marker``, is estimated where the data show it (a score test beyond chi-square(1)'s
+        99.9 % point and log N, 22 poses or more): the fitted model is then
+        ``T_base_eff = (R, s t)``, reported as ``.robot_translation_scale`` (exactly 1 otherwise)
+        with its 1-sigma ``.robot_translation_scale_sigma``; the covariances include it.
         ``"fixed-scale"``: earlier releases' refinement, minimising rotation (rad) times
         ``rotation_scale_mm`` and translation (mm) residuals with ``loss`` at ``loss_scale`` mm.
     loss : {None, "none", "huber", "cauchy"}

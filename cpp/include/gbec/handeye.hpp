@@ -208,6 +208,7 @@ struct AxzbResult {
   Eigen::Matrix<double, 6, 6> covariance_z = Eigen::Matrix<double, 6, 6>::Zero();
   HandEyeNoise noise;
   bool kept_start = false;
+  double robot_translation_scale = 1.0, robot_translation_scale_sigma = 0.0;  ///< as in HandEyeResult (A's)
 };
 
 /// Solve A_i X = Z B_i for X and Z over N >= 3 poses.
@@ -297,6 +298,13 @@ struct HandEyeResult {
   /// was then kept (transforms and residuals are the start's; the covariance is evaluated there).
   bool kept_start = false;
   double start_cost = 0.0, final_cost = 0.0;  ///< ½ Σ ρ(r_iᵀ Σ_i⁻¹ r_i) under the final noise model
+  /// MaximumLikelihood: the factor s of the robot's translations in the fitted model
+  /// T_base_eff_i = (R_i, s t_i), estimated only where the data show a scale between the robot and
+  /// the tracker (a score test of s = 1 beyond both the BIC penalty log N and χ²₁'s 99.9 % point,
+  /// with poses enough for the richest noise model: 22 or more); else exactly 1. Its 1-σ (0 when not estimated); the covariances include
+  /// its uncertainty. A scale ≠ 1 says the robot's kinematics (link lengths) or the tracker's
+  /// volume scale are off by s − 1.
+  double robot_translation_scale = 1.0, robot_translation_scale_sigma = 0.0;
 };
 
 /// Calibrate from N >= 3 robot poses T_base_eff_i (end effector in the robot base) and the
