@@ -601,6 +601,43 @@ TEST(HandEyeMl, ExactDataStayExactInBothSetups) {
   }
 }
 
+// A robot whose translations read 0.15 % long: the ml refine estimates the scale (fitted model
+// T_base_eff = (R, s t)) and recovers T_eff_marker; without the scale error it stays exactly 1.
+TEST(HandEyeMl, EstimatesARobotTranslationScaleOnlyWhereTheDataShowOne) {
+  std::mt19937 rng(34);
+  const Scene s = marker_in_hand_scene(rng, 30, 50.0);
+  HandEyeNoise noise;
+  noise.robot_rotation_rad = 2e-5;
+  noise.robot_translation_mm = 0.005;
+  noise.tracker_rotation_rad = 3e-4;
+  noise.tracker_translation_mm = Eigen::Vector3d::Constant(0.05);
+  HandEyeOptions o;
+  o.method = HandEyeMethod::Ernst2012;
+  o.diagnose_residual_mm = std::numeric_limits<double>::infinity();
+  for (double scale : {1.0015, 1.0}) {
+    Poses A = s.T_base_eff, B = s.T_cam_marker;
+    for (auto& T : A) T.translation() *= scale;
+    add_pose_noise(rng, noise, A, B);
+    o.refine.enabled = false;
+    const HandEyeResult rigid = calibrate_hand_eye(A, B, o);
+    o.refine.enabled = true;
+    const HandEyeResult r = calibrate_hand_eye(A, B, o);
+    const double err = (r.T_eff_sensor.translation() - s.T_eff_marker.translation()).norm();
+    if (scale != 1.0) {
+      EXPECT_NEAR(r.robot_translation_scale, 1.0 / scale, 4.0 * r.robot_translation_scale_sigma);
+      EXPECT_GT(r.robot_translation_scale_sigma, 0.0);
+      EXPECT_LT(err, 0.1);
+      EXPECT_GT((rigid.T_eff_sensor.translation() - s.T_eff_marker.translation()).norm(), 2.0 * err);
+    } else {
+      EXPECT_EQ(r.robot_translation_scale, 1.0);
+      EXPECT_EQ(r.robot_translation_scale_sigma, 0.0);
+    }
+    const Eigen::Matrix3d R = r.T_eff_sensor.linear();
+    EXPECT_LT((R.transpose() * R - Eigen::Matrix3d::Identity()).cwiseAbs().maxCoeff(), 1e-12);
+    EXPECT_GT(R.determinant(), 0.0);
+  }
+}
+
 // The reported covariance against the spread of the estimates over noise draws on fixed poses, and
 // against the Cramér–Rao bound of the noise model (hand_eye_covariance at the truth): within 20 %.
 TEST(HandEyeMl, CovarianceMatchesMonteCarlo) {

@@ -517,6 +517,73 @@ def test_ml_noise_estimate_allows_for_what_the_fit_takes_with_few_poses() -> Non
     np.testing.assert_allclose(reported / empirical, 1.0, atol=0.15)
 
 
+def scaled_robot(T_base_eff: np.ndarray, scale: float) -> np.ndarray:
+    out = T_base_eff.copy()
+    out[:, :3, 3] *= scale
+    return out
+
+
+def test_ml_estimates_a_robot_translation_scale_the_data_show() -> None:
+    # The robot reports translations 0.2 % long (link lengths): a rigid fit leaks that into
+    # T_eff_marker; the ml refine estimates the scale (the fitted model is T_base_eff = (R, s t)),
+    # which then agrees with 1 / 1.002 within its 1-sigma, and T_eff_marker is the true one to the
+    # tracker noise's share. Over 40 noise draws the reported 1-sigma of the scale and of the
+    # translation match the spread (the covariance includes the scale's uncertainty).
+    rng = np.random.default_rng(850)
+    X, _, T_base_eff, T_cam_marker = marker_in_hand(rng, 30)
+    z_s, d, sig, rigid, ml = [], [], [], [], []
+    for _ in range(40):
+        A, B = pose_noise(rng, scaled_robot(T_base_eff, 1.002), T_cam_marker, robot=(2e-5, 0.005),
+                          tracker_rot=3e-4, tracker_t=(0.05, 0.05, 0.05))
+        r = gbec.handeye(A, B, refine=True, diagnose_residual_mm=math.inf)
+        assert r.robot_translation_scale != 1.0 and r.robot_translation_scale_sigma > 0.0
+        z_s.append((r.robot_translation_scale - 1.0 / 1.002) / r.robot_translation_scale_sigma)
+        d.append(perturbation(r.T_eff_marker, X)[3:])
+        sig.append(r.sigma_eff_sensor[3:])
+        ml.append(np.linalg.norm(d[-1]))
+        closed = gbec.handeye(A, B, method="ernst2012", diagnose_residual_mm=math.inf)
+        rigid.append(np.linalg.norm(closed.T_eff_marker[:3, 3] - X[:3, 3]))
+        R = r.T_eff_marker[:3, :3]
+        assert np.abs(R.T @ R - np.eye(3)).max() < 1e-12 and np.linalg.det(R) > 0
+    assert 0.7 < np.std(z_s) < 1.4 and abs(np.mean(z_s)) < 0.6
+    ratio = np.sqrt(np.mean(np.square(d)) / np.mean(np.square(sig)))
+    assert 0.8 < ratio < 1.25
+    assert np.median(ml) < 0.5 * np.median(rigid)
+
+
+def test_ml_estimates_the_scale_camera_in_hand_too() -> None:
+    rng = np.random.default_rng(851)
+    T_eff_camera = random_transform(rng, 80.0)
+    T_base_marker = random_transform(rng, 800.0)
+    _, _, T_base_eff, _ = marker_in_hand(rng, 30)
+    T_cam_marker = np.array([inv(T_eff_camera) @ inv(T) @ T_base_marker for T in T_base_eff])
+    A, B = pose_noise(rng, scaled_robot(T_base_eff, 0.998), T_cam_marker, robot=(2e-5, 0.005),
+                      tracker_rot=3e-4, tracker_t=(0.05, 0.05, 0.05))
+    r = gbec.handeye(A, B, setup="camera-in-hand", refine=True, diagnose_residual_mm=math.inf)
+    assert abs(r.robot_translation_scale - 1.0 / 0.998) < 4 * r.robot_translation_scale_sigma
+    assert np.linalg.norm(r.T_eff_camera[:3, 3] - T_eff_camera[:3, 3]) < 0.1
+
+
+def test_ml_takes_no_scale_from_noise_alone() -> None:
+    # Without a scale the score test stays below its threshold (chi2_1 at 99.9 %): the scale is
+    # exactly 1 and the fit is the rigid one, so a one-pose change cannot flip the model.
+    used = 0
+    for seed in range(30):
+        rng = np.random.default_rng(860 + seed)
+        _, _, T_base_eff, T_cam_marker = marker_in_hand(rng, 30)
+        A, B = pose_noise(rng, T_base_eff, T_cam_marker, robot=(3e-4, 0.1), tracker_rot=5e-4, tracker_t=(0.1, 0.1, 0.1))
+        r = gbec.handeye(A, B, refine=True)
+        used += r.robot_translation_scale != 1.0
+        if r.robot_translation_scale == 1.0:
+            assert r.robot_translation_scale_sigma == 0.0
+    assert used <= 1
+    # ... and with fewer than 22 poses it is never estimated, however large.
+    rng = np.random.default_rng(870)
+    _, _, T_base_eff, T_cam_marker = marker_in_hand(rng, 12)
+    A, B = pose_noise(rng, scaled_robot(T_base_eff, 1.01), T_cam_marker, tracker_rot=3e-4, tracker_t=(0.05, 0.05, 0.05))
+    assert gbec.handeye(A, B, refine=True, diagnose_residual_mm=math.inf).robot_translation_scale == 1.0
+
+
 def test_ml_covariance_includes_the_uncertainty_of_the_estimated_noise() -> None:
     # The noise was estimated from the same 30 poses, so the covariance is wider than the inverse
     # information at the reported noise (handeye_covariance there, which treats it as known): by
