@@ -219,6 +219,7 @@ def run_scenario(name: str, p: dict, seeds: int, poses: int) -> None:
     z_t, z_r, bound_t, bound_r = [], [], [], []
     e2_t, e2_r, s2_t, s2_r = [], [], [], []  # squared errors and reported variances, per axis
     kept = 0
+    scaled = 0  # seeds where the ml refine estimated a robot translation scale
     t_ml = []
     for seed in range(seeds):
         rng = np.random.default_rng(1000 + seed)
@@ -254,6 +255,7 @@ def run_scenario(name: str, p: dict, seeds: int, poses: int) -> None:
                 worse[e] += 1
         ml = res["ml-refine"]
         kept += bool(ml.kept_start)
+        scaled += ml.robot_translation_scale != 1.0
         _, _, d = errors(ml.T_eff_marker, X)
         s = np.asarray(ml.sigma_eff_sensor)
         z_r.extend(d[:3] / s[:3])
@@ -309,7 +311,7 @@ def run_scenario(name: str, p: dict, seeds: int, poses: int) -> None:
     print(
         f"worse>10% than start (park1994/all): old {worse['old-refine'] / seeds:.0%}, ml {worse['ml-refine'] / seeds:.0%}"
         + (f", oracle {worse[ORACLE] / seeds:.0%}" if ORACLE in worse else "")
-        + f"; ml kept its start on {kept}/{seeds}"
+        + f"; ml kept its start on {kept}/{seeds}, estimated a robot translation scale on {scaled}/{seeds}"
         + (f"; on the 6-dof Mahalanobis error: old {worse_m['old-refine'] / seeds:.0%}, ml {worse_m['ml-refine'] / seeds:.0%},"
            f" oracle {worse_m[ORACLE] / seeds:.0%}" if bound_t else "")
     )
