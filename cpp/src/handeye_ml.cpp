@@ -79,6 +79,21 @@ struct Chain {
   const Eigen::Isometry3d& tracker(std::size_t i) const { return tracker_in_c ? C[i] : D[i]; }
 };
 
+// The Jacobian J_i (6 x 12) of pose i's residual over [δX; δZ] (the reported perturbations, see
+// HandEyeResult::covariance_eff_sensor), as a twist of E_i = (Z D_i)⁻¹ (A_i X C_i).
+struct PoseJacobian {
+  PoseJacobian(const Eigen::Isometry3d& X, const Eigen::Isometry3d& Z)
+      : X(X), Z(Z), Mx(twist_of_perturbation(X.translation())), Mz(twist_of_perturbation(Z.translation())) {}
+  Eigen::Matrix<double, 6, 12> operator()(const Chain& ch, std::size_t i) const {
+    Eigen::Matrix<double, 6, 12> J;
+    J.leftCols<6>() = adjoint((X * ch.C[i]).inverse(Eigen::Isometry)) * Mx;
+    J.rightCols<6>() = -adjoint((Z * ch.D[i]).inverse(Eigen::Isometry)) * Mz;
+    return J;
+  }
+  Eigen::Isometry3d X, Z;
+  Mat6 Mx, Mz;
+};
+
 // The variance components θ and the matrices G_k with Σ_i = Σ_k θ_k G_ik, at three levels of detail
 // (the richest the residual degrees of freedom support, see kDofPerComponent):
 //   2: [σ_rr², σ_rt², σ_tr², σ_tx², σ_ty², σ_tz²]  robot rotation and translation, tracker rotation,
@@ -266,13 +281,11 @@ Eigen::VectorXd fitted_share(const Chain& ch, const std::vector<bool>& use, cons
   const Mat12 Phi = d.asDiagonal() * eig.eigenvectors() * inv.asDiagonal() * eig.eigenvectors().transpose() * d.asDiagonal();
 
   Eigen::VectorXd lambda = Eigen::VectorXd::Zero(m);
-  const Mat6 Mx = twist_of_perturbation(X.translation()), Mz = twist_of_perturbation(Z.translation());
-  Eigen::Matrix<double, 6, 12> J;
+  const PoseJacobian jacobian(X, Z);
   std::array<Mat6, 6> G;
   for (std::size_t i = 0; i < ch.size(); ++i) {
     if (!use[i]) continue;
-    J.leftCols<6>() = adjoint((X * ch.C[i]).inverse(Eigen::Isometry)) * Mx;
-    J.rightCols<6>() = -adjoint((Z * ch.D[i]).inverse(Eigen::Isometry)) * Mz;
+    const Eigen::Matrix<double, 6, 12> J = jacobian(ch, i);
     model.components(ch, i, X, G);
     const Eigen::Matrix<double, 6, 12> B = model.covariance(ch, i, X).ldlt().solve(J);  // W_i J_i
     const Mat6 K = B * Phi * B.transpose();
@@ -370,11 +383,9 @@ struct WhitenedChainCost {
 Mat12 information(const Chain& ch, const NoiseModel& model, const Eigen::Isometry3d& X, const Eigen::Isometry3d& Z,
                   const std::vector<double>& weight) {
   Mat12 H = Mat12::Zero();
-  const Mat6 Mx = twist_of_perturbation(X.translation()), Mz = twist_of_perturbation(Z.translation());
-  Eigen::Matrix<double, 6, 12> J;
+  const PoseJacobian jacobian(X, Z);
   for (std::size_t i = 0; i < ch.size(); ++i) {
-    J.leftCols<6>() = adjoint((X * ch.C[i]).inverse(Eigen::Isometry)) * Mx;
-    J.rightCols<6>() = -adjoint((Z * ch.D[i]).inverse(Eigen::Isometry)) * Mz;
+    const Eigen::Matrix<double, 6, 12> J = jacobian(ch, i);
     const Eigen::Matrix<double, 6, 12> WJ = model.covariance(ch, i, X).ldlt().solve(J);
     H.noalias() += weight[i] * J.transpose() * WJ;
   }
@@ -428,13 +439,11 @@ Mat12 variance_component_correction(const Chain& ch, const NoiseModel& model, co
     P[static_cast<std::size_t>(k)].setZero();
     for (int l = 0; l < m; ++l) Q[static_cast<std::size_t>(k)][static_cast<std::size_t>(l)].setZero();
   }
-  const Mat6 Mx = twist_of_perturbation(X.translation()), Mz = twist_of_perturbation(Z.translation());
-  Eigen::Matrix<double, 6, 12> J;
+  const PoseJacobian jacobian(X, Z);
   std::array<Mat6, 6> G;
   std::array<Eigen::Matrix<double, 6, 12>, 6> GWJ;
   for (std::size_t i = 0; i < ch.size(); ++i) {
-    J.leftCols<6>() = adjoint((X * ch.C[i]).inverse(Eigen::Isometry)) * Mx;
-    J.rightCols<6>() = -adjoint((Z * ch.D[i]).inverse(Eigen::Isometry)) * Mz;
+    const Eigen::Matrix<double, 6, 12> J = jacobian(ch, i);
     model.components(ch, i, X, G);
     Mat6 S = Mat6::Zero();
     for (int k = 0; k < m; ++k) S += model.theta[k] * G[static_cast<std::size_t>(k)];
@@ -615,12 +624,10 @@ struct ScaleScore {
 ScaleScore scale_score(const Chain& ch, const NoiseModel& model, const Eigen::Isometry3d& X,
                        const Eigen::Isometry3d& Z, const PoseWeights& pw) {
   ScaleScore sc;
-  const Mat6 Mx = twist_of_perturbation(X.translation()), Mz = twist_of_perturbation(Z.translation());
-  Eigen::Matrix<double, 6, 12> J;
+  const PoseJacobian jacobian(X, Z);
   for (std::size_t i = 0; i < ch.size(); ++i) {
     if (pw.weight[i] == 0.0) continue;
-    J.leftCols<6>() = adjoint((X * ch.C[i]).inverse(Eigen::Isometry)) * Mx;
-    J.rightCols<6>() = -adjoint((Z * ch.D[i]).inverse(Eigen::Isometry)) * Mz;
+    const Eigen::Matrix<double, 6, 12> J = jacobian(ch, i);
     Vec6 j = Vec6::Zero();
     j.tail<3>() = (Z * ch.D[i]).linear().transpose() * ch.A[i].translation();
     const Eigen::LDLT<Mat6> ldlt(model.covariance(ch, i, X));
