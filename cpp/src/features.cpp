@@ -36,18 +36,8 @@ const auto* find_named(const Entries& entries, const std::string& name) {
 Features fit_features(const ToolModel& tool, const DigitizationView& digitization, bool robust_lines,
                       const RobustOptions& robust, const std::string& who, bool extent_only) {
   // Reject names the tool lacks, then walk the tool's own order so reports follow the tool file.
-  const auto has_landmark = [&tool](std::string_view n) {
-    for (const Landmark& l : tool.landmarks()) {
-      if (l.name == n) return true;
-    }
-    return false;
-  };
-  const auto has_groove = [&tool](std::string_view n) {
-    for (const Groove& g : tool.grooves()) {
-      if (g.name == n) return true;
-    }
-    return false;
-  };
+  const auto has_landmark = [&tool](std::string_view n) { return tool.find_landmark(n) != nullptr; };
+  const auto has_groove = [&tool](std::string_view n) { return tool.find_groove(n) != nullptr; };
   if (const std::string_view* n = first_unknown(digitization.landmarks, has_landmark)) {
     throw std::invalid_argument(who + ": the tool has no landmark '" + std::string(*n) +
                                 "'; its landmarks are: " + tool.landmark_names());

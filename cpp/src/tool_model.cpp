@@ -92,13 +92,13 @@ ToolModel ToolModel::circular_flange(double radius_mm, const std::vector<double>
   return ToolModel(std::move(landmarks), std::move(grooves), std::move(name));
 }
 
-const Landmark* ToolModel::find_landmark(const std::string& n) const {
+const Landmark* ToolModel::find_landmark(std::string_view n) const {
   for (const auto& l : landmarks_)
     if (l.name == n) return &l;
   return nullptr;
 }
 
-const Groove* ToolModel::find_groove(const std::string& n) const {
+const Groove* ToolModel::find_groove(std::string_view n) const {
   for (const auto& g : grooves_)
     if (g.name == n) return &g;
   return nullptr;

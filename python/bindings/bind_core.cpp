@@ -43,16 +43,25 @@ py::array_t<int> indices_to_array(const std::vector<int>& v) {
   return a;
 }
 
+// A str's UTF-8, cached in the str object (valid while it lives); false, with the Python error
+// set, for a str that has none (e.g. a lone surrogate).
+bool utf8_of(const py::handle& str, std::string_view& name) {
+  Py_ssize_t size = 0;
+  const char* utf8 = PyUnicode_AsUTF8AndSize(str.ptr(), &size);
+  if (utf8 == nullptr) return false;
+  name = std::string_view(utf8, static_cast<std::size_t>(size));
+  return true;
+}
+
 // The names of a feature mapping (the Python wrapper gives a dict with str keys), read straight
 // from the str's UTF-8 (pybind11's caster copies it once more).
 std::string feature_name(const py::handle& key, const char* what) {
   if (!PyUnicode_Check(key.ptr())) {
     throw py::type_error(std::string(what) + " names must be str, got " + std::string(py::str(py::type::handle_of(key).attr("__name__"))));
   }
-  Py_ssize_t size = 0;
-  const char* utf8 = PyUnicode_AsUTF8AndSize(key.ptr(), &size);
-  if (utf8 == nullptr) throw py::error_already_set();  // e.g. a lone surrogate
-  return std::string(utf8, static_cast<std::size_t>(size));
+  std::string_view name;
+  if (!utf8_of(key, name)) throw py::error_already_set();
+  return std::string(name);
 }
 
 // The Digitization of two feature dicts, converted the careful way: any array-like, with messages
@@ -74,18 +83,12 @@ Digitization digitization_from(const py::dict& grooves, const py::dict& landmark
   return d;
 }
 
-// A str key's UTF-8, cached in the str object (valid while it lives); false for any other key
-// (or one that has no UTF-8, e.g. a lone surrogate: the careful path then names it).
+// A str key's UTF-8 (utf8_of); false, with no error set, for any other key or a str without
+// UTF-8 (the careful path then names it).
 bool utf8_name(const py::handle& key, std::string_view& name) {
-  if (!PyUnicode_Check(key.ptr())) return false;
-  Py_ssize_t size = 0;
-  const char* utf8 = PyUnicode_AsUTF8AndSize(key.ptr(), &size);
-  if (utf8 == nullptr) {
-    PyErr_Clear();
-    return false;
-  }
-  name = std::string_view(utf8, static_cast<std::size_t>(size));
-  return true;
+  if (PyUnicode_Check(key.ptr()) && utf8_of(key, name)) return true;
+  PyErr_Clear();
+  return false;
 }
 
 // The fast path of a recalibration loop: a view straight over the arrays of two feature dicts

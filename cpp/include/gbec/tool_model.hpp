@@ -5,6 +5,7 @@
 
 #include <Eigen/Core>
 #include <string>
+#include <string_view>
 #include <vector>
 
 namespace gbec {
@@ -51,8 +52,8 @@ class ToolModel {
   const std::vector<Landmark>& landmarks() const { return landmarks_; }
   const std::vector<Groove>& grooves() const { return grooves_; }
   /// nullptr when there is no such feature.
-  const Landmark* find_landmark(const std::string& name) const;
-  const Groove* find_groove(const std::string& name) const;
+  const Landmark* find_landmark(std::string_view name) const;
+  const Groove* find_groove(std::string_view name) const;
   /// "a, b, c" lists for error messages.
   std::string landmark_names() const;
   std::string groove_names() const;
