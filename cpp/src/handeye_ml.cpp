@@ -613,12 +613,19 @@ PoseWeights pose_weights(const Chain& ch, const NoiseModel& model, const Eigen::
 
 // The robot's translation scale as a nuisance parameter: A_i = (R_i, s t_i). ∂r_i/∂s = [0; R_QDᵀ t_i]
 // with Q D = Z D_i (exactly: the rotation part of E does not depend on s). At a fit of X and Z for
-// fixed s, the score of s, its information and its cross-information with [δX; δZ].
+// fixed s, in one pass over the poses: the information of [δX; δZ] (information()'s, bit for bit),
+// the score of s, its information and its cross-information with [δX; δZ].
 struct ScaleScore {
-  double gradient = 0.0;  ///< Σ w_i j_iᵀ W_i r_i
-  double info = 0.0;      ///< Σ w_i j_iᵀ W_i j_i
+  Mat12 information = Mat12::Zero();  ///< Σ w_i J_iᵀ W_i J_i
+  double gradient = 0.0;              ///< Σ w_i j_iᵀ W_i r_i
+  double info = 0.0;                  ///< Σ w_i j_iᵀ W_i j_i
   Eigen::Matrix<double, 12, 1> cross = Eigen::Matrix<double, 12, 1>::Zero();     ///< Σ w_i J_iᵀ W_i j_i
   Eigen::Matrix<double, 12, 1> gradient_xz = Eigen::Matrix<double, 12, 1>::Zero();  ///< Σ w_i J_iᵀ W_i r_i
+
+  /// The information of s with [δX; δZ] profiled out (Schur complement), Φ = information⁻¹.
+  double profiled_info(const Mat12& Phi) const { return info - cross.dot(Phi * cross); }
+  /// The score of s with [δX; δZ] profiled out.
+  double profiled_gradient(const Mat12& Phi) const { return gradient - cross.dot(Phi * gradient_xz); }
 };
 
 ScaleScore scale_score(const Chain& ch, const NoiseModel& model, const Eigen::Isometry3d& X,
@@ -633,6 +640,7 @@ ScaleScore scale_score(const Chain& ch, const NoiseModel& model, const Eigen::Is
     const Eigen::LDLT<Mat6> ldlt(model.covariance(ch, i, X));
     const Vec6 Wj = ldlt.solve(j);
     const double w = pw.weight[i];
+    sc.information.noalias() += w * J.transpose() * ldlt.solve(J);
     sc.gradient += w * Wj.dot(pw.r[i]);
     sc.info += w * j.dot(Wj);
     sc.cross.noalias() += w * J.transpose() * Wj;
@@ -674,9 +682,9 @@ MlRefinement refine_maximum_likelihood(const Poses& A, const Poses& C, const Pos
       const Eigen::Isometry3d X = from_block(best.x), Z = from_block(best.z);
       const PoseWeights pw = pose_weights(ch, best.model, X, Z, options);
       const ScaleScore sc = scale_score(ch, best.model, X, Z, pw);
-      const Mat12 Phi = invert_information(information(ch, best.model, X, Z, pw.weight), who);
-      const double info = sc.info - sc.cross.dot(Phi * sc.cross);
-      const double g = sc.gradient - sc.cross.dot(Phi * sc.gradient_xz);
+      const Mat12 Phi = invert_information(sc.information, who);
+      const double info = sc.profiled_info(Phi);
+      const double g = sc.profiled_gradient(Phi);
       if (!(info > 0.0)) break;
       if (step == 0 && g * g / info <= std::max(std::log(static_cast<double>(n)), kChi2_1_999)) break;
       const double ds = -g / info;  // on the current scale: A_i(s) = (R_i, (1 + ds) t_i)
@@ -707,12 +715,12 @@ MlRefinement refine_maximum_likelihood(const Poses& A, const Poses& C, const Pos
   out.noise = model.sigmas();
   const PoseWeights pw = pose_weights(used, model, out.X, out.Z, options);
   out.outliers = pw.outliers;
-  const Mat12 Phi = invert_information(information(used, model, out.X, out.Z, pw.weight), who);
+  const ScaleScore sc = scale_score(used, model, out.X, out.Z, pw);
+  const Mat12 Phi = invert_information(sc.information, who);
   out.covariance = Phi + variance_component_correction(used, model, out.X, out.Z, pw.r, pw.use, pw.weight, Phi);
   if (out.robot_scale != 1.0) {
     // The estimated scale's share, by the Schur complement of the 13-parameter information.
-    const ScaleScore sc = scale_score(used, model, out.X, out.Z, pw);
-    const double info = sc.info - sc.cross.dot(Phi * sc.cross);
+    const double info = sc.profiled_info(Phi);
     const Eigen::Matrix<double, 12, 1> v = Phi * sc.cross;
     out.covariance += v * v.transpose() / info;
     out.robot_scale_sigma = 1.0 / std::sqrt(info) * out.robot_scale;
